@@ -1,0 +1,1 @@
+"""agents: baselines and stable-baselines3 agents searching for the minimal fluidizing drive."""

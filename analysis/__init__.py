@@ -1,0 +1,4 @@
+"""analysis: the paper's continuum theory, critical-drive searches, figures, benchmarks, sweeps.
+
+Imports ``shakenv``; never imported by it.
+"""
