@@ -6,7 +6,13 @@ critical-drive search, figures, benchmarks, sweeps) <- ``agents``. Nothing here 
 """
 
 from shakenv.column import Column
+from shakenv.drive import Drive
+from shakenv.linear import linear_inverse_response, linear_response
+from shakenv.simulate import SimResult, simulate, simulate_batch, stability_limits
 
 __version__ = "0.1.0"
 
-__all__ = ["Column", "__version__"]
+__all__ = [
+    "Column", "Drive", "SimResult", "linear_inverse_response", "linear_response", "simulate",
+    "simulate_batch", "stability_limits", "__version__",
+]

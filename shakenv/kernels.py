@@ -1,0 +1,443 @@
+"""Numba kernels of the bead-column simulator: plain arrays and scalars in, arrays out.
+
+Everything here is ``@njit(cache=True)`` with fastmath off, allocation-free in the step
+loops, and free of Python objects and random numbers. The public, validating layer is
+``shakenv.simulate``; nothing here checks its input.
+
+State and units
+---------------
+Beads j = 0..N; bead 0 is the table. ``w[j]`` is the displacement perturbation about the
+static column (m), ``v[j]`` its velocity (m/s). Contact k (k = 0..N-1) joins beads k and
+k+1; its overlap is ``xi_k = Xi_k + w[k] - w[k+1]`` (physics.md section 2: integrating the
+perturbation keeps the micrometre overlaps free of the 0.6 m absolute positions).
+
+With ``S_k = (N - k) g`` the static load of contact k and ``e = (w[k] - w[k+1]) / Xi_k``,
+the per-mass contact force is
+
+    f_k = S_k (1 + e)^{3/2} + D_k (v[k] - v[k+1]),   D_k = d Xi_k^{1/2} (1 + e)^{1/2},
+
+clamped to f_k >= 0 (contacts push, never pull) and 0 when the contact is open (e <= -1).
+The kernels work with the perturbation force ``F_k = f_k - S_k``; since S_{j-1} - S_j = g,
+the acceleration of bead j is ``F_{j-1} - F_j`` exactly, and the static column is an exact
+equilibrium in floating point. ``S_k ((1 + e)^{3/2} - 1)`` is evaluated as
+``S_k e (1 + (1 + e) / (sqrt(1 + e) + 1))``, an identity free of cancellation at small e.
+
+Integrators (``method`` codes)
+------------------------------
+0 ``verlet``: velocity Verlet. The elastic part is the symplectic Stoermer-Verlet scheme
+  (exact energy behaviour at beta = 0); the damping force of the closing kick uses the
+  half-step velocity (a lag of dt/2). Explicit, so stable only for dt below both the
+  elastic limit 2 / omega_max and the damping limit 2 / lambda_max.
+1 ``imex``: the same elastic kicks and drift, with the damping taken by the trapezoidal
+  rule: the closing kick solves ``(I + dt/2 M(w_{n+1})) v_{n+1} = rhs`` with M the
+  tridiagonal damping matrix (Thomas algorithm, O(N) per step). Second order and stable
+  at any beta; only the elastic limit remains. The no-pull clamp makes the damping
+  piecewise linear; an active-set iteration (usually one pass) finds the clamped contacts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# Slots of the diagnostics vector written by ``run_column``.
+D_MARGIN_GEOMETRIC = 0  # min over the judged window of xi_top / Xi_top
+D_MARGIN_FORCE = 1  # min of the unclamped top force / S_top, continued by xi_top / Xi_top
+D_SEP_TIME_GEOMETRIC = 2  # first judged time with xi_top < 0, or -1
+D_SEP_TIME_FORCE = 3  # first judged time with unclamped top force < 0 (or open), or -1
+D_MIN_TOP_FORCE = 4  # min unclamped top contact force per mass in the window, m/s²
+D_RESPONSE_RE = 5  # projection of w_N on exp(i w t) over whole judged periods, / A0
+D_RESPONSE_IM = 6
+D_STIFF_RATIO = 7  # max over steps of dt * omega_gershgorin / 2 (elastic stability <1)
+D_DAMP_RATIO = 8  # max over steps of dt * lambda_gershgorin / 2 (explicit damping <1)
+D_ENERGY_MAX = 9  # max sampled excess energy per mass, m²/s²
+D_ENERGY_FIRST = 10  # excess energy at step 0
+D_ENERGY_LAST = 11  # excess energy at the last step
+D_STATUS = 12  # 0 ok, 1 non-finite state, 2 bead passed its neighbour
+D_STEPS = 13  # steps taken
+D_MAX_OVERLAP = 14  # max over contacts and steps of xi_k / (2 r)
+D_MIN_FORCE = 15  # min over contacts and steps of the clamped force (>= 0 by construction)
+D_ACTIVE_ITERS = 16  # max active-set passes of the implicit solve (imex)
+D_TRANSIENT_END = 17  # time at which judging started, s
+N_DIAG = 18
+
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_PASSED = 2
+
+
+@njit(cache=True)
+def table_motion(amp, omega, ramp_time, t):
+    """Table displacement (m) and velocity (m/s) at time t, with an optional smooth ramp.
+
+    z0 = a(t) cos(omega t), a(t) = amp (1 - cos(pi t / ramp_time)) / 2 for t < ramp_time.
+    """
+    c = math.cos(omega * t)
+    s = math.sin(omega * t)
+    if ramp_time > 0.0 and t < ramp_time:
+        ph = math.pi * t / ramp_time
+        a = 0.5 * amp * (1.0 - math.cos(ph))
+        da = 0.5 * amp * math.sin(ph) * math.pi / ramp_time
+        return a * c, da * c - a * omega * s
+    return amp * c, -amp * omega * s
+
+
+@njit(cache=True)
+def elastic_state(w, xi_static, load, damp_static, two_r, elastic, damping, stiffness):
+    """Per-contact elastic perturbation force, damping rate and tangent stiffness.
+
+    Writes ``elastic[k] = S_k ((1+e)^{3/2} - 1)`` (m/s²; ``-S_k`` when open),
+    ``damping[k] = D_k`` (1/s; 0 when open), ``stiffness[k] = dF/dxi`` (1/s²).
+    Returns the largest overlap fraction xi_k / (2 r).
+    """
+    n = xi_static.shape[0]
+    max_overlap = 0.0
+    for k in range(n):
+        e = (w[k] - w[k + 1]) / xi_static[k]
+        if e <= -1.0:
+            elastic[k] = -load[k]
+            damping[k] = 0.0
+            stiffness[k] = 0.0
+        else:
+            s = math.sqrt(1.0 + e)
+            elastic[k] = load[k] * e * (1.0 + (1.0 + e) / (s + 1.0))
+            damping[k] = damp_static[k] * s
+            stiffness[k] = 1.5 * load[k] * s / xi_static[k]
+            ov = xi_static[k] * (1.0 + e) / two_r
+            if ov > max_overlap:
+                max_overlap = ov
+    return max_overlap
+
+
+@njit(cache=True)
+def total_forces(v, load, elastic, damping, force):
+    """Clamped perturbation forces F_k = f_k - S_k from the elastic state and velocities.
+
+    Returns the smallest clamped force min_k f_k (>= 0).
+    """
+    n = load.shape[0]
+    fmin = np.inf
+    for k in range(n):
+        f = elastic[k] + damping[k] * (v[k] - v[k + 1])
+        if load[k] + f < 0.0:
+            f = -load[k]
+        force[k] = f
+        if load[k] + f < fmin:
+            fmin = load[k] + f
+    return fmin
+
+
+@njit(cache=True)
+def accelerations(force, acc):
+    """Bead accelerations a_j = F_{j-1} - F_j (j = 1..N, F_N = 0); acc[0] is unused."""
+    n = force.shape[0]
+    for j in range(1, n):
+        acc[j] = force[j - 1] - force[j]
+    acc[n] = force[n - 1]
+
+
+@njit(cache=True)
+def excess_energy(w, v, xi_static, load):
+    """Kinetic plus elastic excess energy per unit mass about the static state (m²/s²).
+
+    E = sum_j v_j²/2 + sum_k phi_k, phi_k = (2/5) c (xi_+^{5/2} - Xi^{5/2}) - S_k (xi - Xi),
+    the Bregman divergence of the Hertz potential (>= 0, zero at rest). The gravity terms
+    cancel against the static loads except for the table's N g w_0, which is work done by
+    the drive. Conserved at beta = 0 without drive.
+    """
+    n = xi_static.shape[0]
+    en = 0.0
+    for j in range(1, n + 1):
+        en += 0.5 * v[j] * v[j]
+    for k in range(n):
+        e = (w[k] - w[k + 1]) / xi_static[k]
+        sx = load[k] * xi_static[k]  # c Xi^{5/2}
+        if e <= -1.0:
+            en += sx * (0.6 - e)
+        else:
+            s = math.sqrt(1.0 + e)
+            en += sx * (0.4 * ((1.0 + e) * (1.0 + e) * s - 1.0) - e)
+    return en
+
+
+@njit(cache=True)
+def _implicit_velocity(v, v_half, dt, load, elastic, damping, active, force, sub, diag, sup,
+                       rhs):
+    """Solve the trapezoidal damping kick for v[1..N] with the active set given.
+
+    Row j: v_j - dt/2 (F_{j-1} - F_j) = v_half_j, F_k = E_k + D_k (v_k - v_{k+1}) for active
+    contacts and -S_k for clamped ones; v[0] (the table) is known.
+    """
+    n = load.shape[0]
+    h2 = 0.5 * dt
+    for j in range(1, n + 1):
+        k_lo = j - 1
+        dlo = damping[k_lo] if active[k_lo] else 0.0
+        flo = elastic[k_lo] if active[k_lo] else -load[k_lo]
+        if j < n:
+            dhi = damping[j] if active[j] else 0.0
+            fhi = elastic[j] if active[j] else -load[j]
+        else:
+            dhi = 0.0
+            fhi = 0.0
+        diag[j] = 1.0 + h2 * (dlo + dhi)
+        sub[j] = -h2 * dlo
+        sup[j] = -h2 * dhi
+        rhs[j] = v_half[j] + h2 * (flo - fhi)
+    # the known table velocity moves to the right-hand side of row 1
+    rhs[1] -= sub[1] * v[0]
+    sub[1] = 0.0
+    # Thomas algorithm (symmetric positive definite and diagonally dominant: no pivoting)
+    for j in range(2, n + 1):
+        m = sub[j] / diag[j - 1]
+        diag[j] -= m * sup[j - 1]
+        rhs[j] -= m * rhs[j - 1]
+    v[n] = rhs[n] / diag[n]
+    for j in range(n - 1, 0, -1):
+        v[j] = (rhs[j] - sup[j] * v[j + 1]) / diag[j]
+    # forces consistent with the solved velocities; report active-set violations
+    changed = 0
+    for k in range(n):
+        if active[k]:
+            f = elastic[k] + damping[k] * (v[k] - v[k + 1])
+            if load[k] + f < 0.0:
+                active[k] = False
+                changed += 1
+                f = -load[k]
+        else:
+            f_try = elastic[k] + damping[k] * (v[k] - v[k + 1])
+            if damping[k] > 0.0 and load[k] + f_try > 0.0:
+                active[k] = True
+                changed += 1
+            f = -load[k]
+        force[k] = f
+    return changed
+
+
+@njit(cache=True)
+def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_time, dt,
+               n_steps, judge_start, resp_start, w, v, rec_every, rec_t, rec_w, rec_v,
+               rec_e, diag_out):
+    """Integrate one column for ``n_steps`` steps of ``dt`` from the state (w, v) in place.
+
+    Parameters
+    ----------
+    method : int
+        0 verlet (explicit), 1 imex (implicit damping).
+    xi_static, load, damp_static : (N,) float64
+        Xi_k (m), S_k = (N - k) g (m/s²), d Xi_k^{1/2} (1/s).
+    two_r : float
+        Bead diameter 2 r (m), for the passing check.
+    amp, omega, ramp_time : float
+        Drive amplitude A0 (m), angular frequency (rad/s), ramp duration (s; 0 = none).
+    dt : float
+        Time step (s).
+    n_steps, judge_start, resp_start : int
+        Steps to take; first step judged for separation; first step of the response
+        projection (the projection runs to the end over whole periods).
+    w, v : (N+1,) float64
+        Initial perturbation state at t = 0 (w[0], v[0] are overwritten by the table).
+    rec_every : int
+        Record every this many steps into rec_t, rec_w, rec_v, rec_e (0 = no record).
+    diag_out : (N_DIAG,) float64
+        Diagnostics, see the D_* slots.
+    """
+    n = xi_static.shape[0]
+    elastic = np.empty(n)
+    damping = np.empty(n)
+    stiffness = np.empty(n)
+    force = np.empty(n)
+    acc = np.zeros(n + 1)
+    v_half = np.empty(n + 1)
+    active = np.ones(n, dtype=np.bool_)
+    sub = np.empty(n + 1)
+    diag = np.empty(n + 1)
+    sup = np.empty(n + 1)
+    rhs = np.empty(n + 1)
+
+    w[0], v[0] = table_motion(amp, omega, ramp_time, 0.0)
+    max_overlap = elastic_state(w, xi_static, load, damp_static, two_r, elastic, damping,
+                                stiffness)
+    fmin = total_forces(v, load, elastic, damping, force)
+    accelerations(force, acc)
+
+    margin_g = np.inf
+    margin_f = np.inf
+    sep_g = -1.0
+    sep_f = -1.0
+    min_top = np.inf
+    resp_re = 0.0
+    resp_im = 0.0
+    stiff_ratio = 0.0
+    damp_ratio = 0.0
+    status = STATUS_OK
+    max_iters = 0
+    e0 = excess_energy(w, v, xi_static, load)
+    emax = e0
+    n_rec = 0
+    energy_stride = max(1, n_steps // 4096)
+    xi_top = xi_static[n - 1]
+    load_top = load[n - 1]
+    steps_done = 0
+
+    for step in range(n_steps):
+        t1 = (step + 1) * dt
+        # opening kick and drift
+        for j in range(1, n + 1):
+            v_half[j] = v[j] + 0.5 * dt * acc[j]
+            w[j] += dt * v_half[j]
+        w[0], v[0] = table_motion(amp, omega, ramp_time, t1)
+        v_half[0] = v[0]
+        ov = elastic_state(w, xi_static, load, damp_static, two_r, elastic, damping, stiffness)
+        if ov > max_overlap:
+            max_overlap = ov
+        if method == 0:
+            # explicit closing kick: damping at the half-step velocity
+            fmin_s = total_forces(v_half, load, elastic, damping, force)
+            accelerations(force, acc)
+            for j in range(1, n + 1):
+                v[j] = v_half[j] + 0.5 * dt * acc[j]
+        else:
+            for k in range(n):
+                active[k] = load[k] + elastic[k] + damping[k] * (v_half[k] - v_half[k + 1]) >= 0.0
+            iters = 0
+            for _ in range(8):
+                iters += 1
+                if _implicit_velocity(v, v_half, dt, load, elastic, damping, active, force,
+                                      sub, diag, sup, rhs) == 0:
+                    break
+            if iters > max_iters:
+                max_iters = iters
+            fmin_s = np.inf
+            for k in range(n):
+                if load[k] + force[k] < fmin_s:
+                    fmin_s = load[k] + force[k]
+            accelerations(force, acc)
+        if fmin_s < fmin:
+            fmin = fmin_s
+
+        # stability monitors (Gershgorin bounds of the tangent stiffness and damping)
+        om2 = 2.0 * stiffness[0] + 2.0 * (stiffness[1] if n > 1 else 0.0)
+        lam = 2.0 * damping[0] + 2.0 * (damping[1] if n > 1 else 0.0)
+        for j in range(2, n + 1):
+            s_hi = stiffness[j] if j < n else 0.0
+            d_hi = damping[j] if j < n else 0.0
+            o = 2.0 * (stiffness[j - 1] + s_hi)
+            if o > om2:
+                om2 = o
+            lm = 2.0 * (damping[j - 1] + d_hi)
+            if lm > lam:
+                lam = lm
+        r = 0.5 * dt * math.sqrt(om2)
+        if r > stiff_ratio:
+            stiff_ratio = r
+        r = 0.5 * dt * lam
+        if r > damp_ratio:
+            damp_ratio = r
+
+        # judge separation of the top contact
+        if step + 1 >= judge_start:
+            e_top = (w[n - 1] - w[n]) / xi_top
+            mg = 1.0 + e_top
+            if e_top <= -1.0:
+                f_un = 0.0
+                mf = mg
+            else:
+                s = math.sqrt(1.0 + e_top)
+                f_un = load_top * (1.0 + e_top) * s + damping[n - 1] * (v[n - 1] - v[n])
+                mf = f_un / load_top
+            if f_un < min_top:
+                min_top = f_un
+            if mg < margin_g:
+                margin_g = mg
+            if mf < margin_f:
+                margin_f = mf
+            if mg < 0.0 and sep_g < 0.0:
+                sep_g = t1
+            if mf < 0.0 and sep_f < 0.0:
+                sep_f = t1
+        if step + 1 >= resp_start:
+            # rectangle rule over whole periods (spectrally accurate for periodic signals)
+            ph = omega * t1
+            resp_re += w[n] * math.cos(ph)
+            resp_im -= w[n] * math.sin(ph)
+
+        if (step + 1) % energy_stride == 0 or step + 1 == n_steps:
+            en = excess_energy(w, v, xi_static, load)
+            if not math.isfinite(en):
+                status = STATUS_NONFINITE
+            elif en > emax:
+                emax = en
+        if rec_every > 0 and (step + 1) % rec_every == 0 and n_rec < rec_t.shape[0]:
+            rec_t[n_rec] = t1
+            for j in range(n + 1):
+                rec_w[n_rec, j] = w[j]
+                rec_v[n_rec, j] = v[j]
+            rec_e[n_rec] = excess_energy(w, v, xi_static, load)
+            n_rec += 1
+        steps_done = step + 1
+        if status != STATUS_OK:
+            break
+        if not math.isfinite(w[n]) or not math.isfinite(v[n]):
+            status = STATUS_NONFINITE
+            break
+        if max_overlap > 1.0:
+            status = STATUS_PASSED
+            break
+
+    n_resp = n_steps - resp_start + 1
+    scale = 2.0 / (amp * n_resp) if amp > 0.0 and n_resp > 0 else 0.0
+    diag_out[D_MARGIN_GEOMETRIC] = margin_g
+    diag_out[D_MARGIN_FORCE] = margin_f
+    diag_out[D_SEP_TIME_GEOMETRIC] = sep_g
+    diag_out[D_SEP_TIME_FORCE] = sep_f
+    diag_out[D_MIN_TOP_FORCE] = min_top
+    diag_out[D_RESPONSE_RE] = resp_re * scale
+    diag_out[D_RESPONSE_IM] = resp_im * scale
+    diag_out[D_STIFF_RATIO] = stiff_ratio
+    diag_out[D_DAMP_RATIO] = damp_ratio
+    diag_out[D_ENERGY_MAX] = emax
+    diag_out[D_ENERGY_FIRST] = e0
+    diag_out[D_ENERGY_LAST] = excess_energy(w, v, xi_static, load)
+    diag_out[D_STATUS] = status
+    diag_out[D_STEPS] = steps_done
+    diag_out[D_MAX_OVERLAP] = max_overlap
+    diag_out[D_MIN_FORCE] = fmin
+    diag_out[D_ACTIVE_ITERS] = max_iters
+    diag_out[D_TRANSIENT_END] = judge_start * dt
+    return n_rec
+
+
+@njit(cache=True, parallel=True)
+def run_batch(method, n_beads, xi_static, load, damp_static, two_r, amp, omega, ramp_time, dt,
+              n_steps, judge_start, resp_start, w, v, diag_out):
+    """``run_column`` over a batch of independent columns and drives (numba prange).
+
+    Row b uses the first ``n_beads[b]`` contacts of the padded (B, Nmax) arrays and the
+    first ``n_beads[b] + 1`` entries of the (B, Nmax+1) state rows; scalars are (B,) arrays.
+    """
+    batch = n_beads.shape[0]
+    rec_t = np.empty(0)
+    rec_2 = np.empty((0, 1))
+    for b in prange(batch):
+        nb = n_beads[b]
+        run_column(method[b], xi_static[b, :nb], load[b, :nb], damp_static[b, :nb], two_r[b],
+                   amp[b], omega[b], ramp_time[b], dt[b], n_steps[b], judge_start[b],
+                   resp_start[b], w[b, :nb + 1], v[b, :nb + 1], 0, rec_t, rec_2, rec_2,
+                   rec_t, diag_out[b])
+
+
+@njit(cache=True)
+def contact_forces(w, v, xi_static, load, damp_static, out):
+    """Clamped contact forces f_k (per mass, m/s², >= 0) for a recorded state (w, v)."""
+    n = xi_static.shape[0]
+    elastic = np.empty(n)
+    damping = np.empty(n)
+    stiffness = np.empty(n)
+    force = np.empty(n)
+    elastic_state(w, xi_static, load, damp_static, np.inf, elastic, damping, stiffness)
+    total_forces(v, load, elastic, damping, force)
+    for k in range(n):
+        out[k] = load[k] + force[k]
