@@ -25,9 +25,10 @@ equilibrium in floating point. ``S_k ((1 + e)^{3/2} - 1)`` is evaluated as
 Integrators (``method`` codes)
 ------------------------------
 0 ``verlet``: velocity Verlet. The elastic part is the symplectic Stoermer-Verlet scheme
-  (exact energy behaviour at beta = 0); the damping force of the closing kick uses the
-  half-step velocity (a lag of dt/2). Explicit, so stable only for dt below both the
-  elastic limit 2 / omega_max and the damping limit 2 / lambda_max.
+  (exactly that at beta = 0); the damping force of the closing kick is evaluated at the
+  extrapolated velocity v_{n+1/2} + dt/2 a_n, which keeps the scheme second order.
+  Explicit, so stable only for dt below both the elastic limit 2 / omega_max and the
+  damping limit ~2 / lambda_max.
 1 ``imex``: the same elastic kicks and drift, with the damping taken by the trapezoidal
   rule: the closing kick solves ``(I + dt/2 M(w_{n+1})) v_{n+1} = rhs`` with M the
   tridiagonal damping matrix (Thomas algorithm, O(N) per step). Second order and stable
@@ -251,6 +252,7 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
     force = np.empty(n)
     acc = np.zeros(n + 1)
     v_half = np.empty(n + 1)
+    v_pred = np.empty(n + 1)
     active = np.ones(n, dtype=np.bool_)
     sub = np.empty(n + 1)
     diag = np.empty(n + 1)
@@ -294,8 +296,12 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
         if ov > max_overlap:
             max_overlap = ov
         if method == 0:
-            # explicit closing kick: damping at the half-step velocity
-            fmin_s = total_forces(v_half, load, elastic, damping, force)
+            # explicit closing kick: damping at the extrapolated end-of-step velocity
+            # v_half + dt/2 a_n (second order; exact Stoermer-Verlet when beta = 0)
+            for j in range(1, n + 1):
+                v_pred[j] = v_half[j] + 0.5 * dt * acc[j]
+            v_pred[0] = v[0]
+            fmin_s = total_forces(v_pred, load, elastic, damping, force)
             accelerations(force, acc)
             for j in range(1, n + 1):
                 v[j] = v_half[j] + 0.5 * dt * acc[j]

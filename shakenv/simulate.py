@@ -32,8 +32,8 @@ _METHOD_CODE = {"verlet": 0, "imex": 1}
 # Auto time step: this fraction of the stability limit ...
 STABILITY_SAFETY = 0.5
 # ... and at least this many steps per drive period (second-order schemes: the phase error
-# per period is ~ (2 pi / STEPS_PER_PERIOD)² / 24, about 4e-5 here).
-MIN_STEPS_PER_PERIOD = 128
+# per period is ~ (2 pi / STEPS_PER_PERIOD)² / 24, about 1e-5 here).
+MIN_STEPS_PER_PERIOD = 256
 # e-folds of the slowest transient waited out before judging (residual e^-8 ~ 3e-4).
 TRANSIENT_EFOLDS = {"linear": 8.0, "rest": 10.0}
 MIN_TRANSIENT_PERIODS = 2
@@ -268,9 +268,10 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
     ramp_time = RAMP_PERIODS * period if start_used == "rest" else 0.0
     if transient is None:
         efolds = TRANSIENT_EFOLDS[start_used]
-        t_decay = efolds / gamma1 if gamma1 > 0 else math.inf
-        n_tr = min(max(MIN_TRANSIENT_PERIODS, math.ceil(t_decay / period)),
-                   MAX_TRANSIENT_PERIODS)
+        if gamma1 > 0 and efolds / gamma1 < MAX_TRANSIENT_PERIODS * period:
+            n_tr = max(MIN_TRANSIENT_PERIODS, math.ceil(efolds / gamma1 / period))
+        else:  # undamped (or nearly): transients never decay; the linear start avoids most
+            n_tr = MAX_TRANSIENT_PERIODS if start_used == "rest" else MIN_TRANSIENT_PERIODS
         transient_steps = n_tr * steps_per_period + (
             math.ceil(ramp_time / dt_used) if ramp_time else 0)
     else:
