@@ -1,6 +1,7 @@
 """Numba kernels of the bead-column simulator: plain arrays and scalars in, arrays out.
 
-Everything here is ``@njit(cache=True)`` with fastmath off, allocation-free in the step
+Everything here is ``@njit(cache=True)`` with fastmath off (``run_column`` also releases
+the GIL so that independent searches can share the cores from threads), allocation-free in the step
 loops, and free of Python objects and random numbers. The public, validating layer is
 ``shakenv.simulate``; nothing here checks its input.
 
@@ -217,7 +218,7 @@ def _implicit_velocity(v, v_half, dt, load, elastic, damping, active, force, sub
     return changed
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_time, dt,
                n_steps, judge_start, resp_start, w, v, rec_every, rec_t, rec_w, rec_v,
                rec_e, diag_out):

@@ -1,0 +1,392 @@
+"""The critical drive: the smallest Froude number at which the top bead separates.
+
+``critical_froude`` answers one frequency with one of three models:
+
+* ``"nonlinear"``: time integration (``shakenv.simulate``) inside a search on A0:
+  ``search="bisect"`` is the paper's procedure (an upper bound with separation, a lower
+  bound without, halving until (A+ - A-) / A+ < rtol); ``search="brent"`` (default) finds
+  the root of the signed, continuous separation margin with scipy's brentq and then
+  closes a sign-change bracket of the same relative width: same tolerance, far fewer runs.
+* ``"linear"``: the discrete linear model, no time integration: Gamma = 1 / |W_N|, the
+  drive at which the top bead's acceleration amplitude reaches g (``linear_threshold``).
+* ``"continuum"``: the paper's theory, Gamma = R^{-1}(w).
+
+``model="auto"`` answers with the cheapest model whose error bound meets ``rtol`` and says
+which model answered and with what bound (see ``model_error_bounds``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+from tqdm.auto import tqdm
+
+from shakenv import Column, Drive, linear_response, simulate
+from shakenv.column import check_positive
+from shakenv.continuum import inverse_response as continuum_inverse_response
+from shakenv.linear import check_omega
+
+__all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
+           "model_error_bounds", "MODELS", "SEARCHES"]
+
+MODELS = ("nonlinear", "linear", "continuum", "auto")
+SEARCHES = ("brent", "bisect")
+_SIM_OPTIONS = {"periods", "method", "dt", "start", "transient", "max_bead_steps"}
+SECANT_OVERSHOOT = 0.02  # relative overshoot of the bracketing secant steps
+SECANT_MIN_STEP = 0.01  # smallest bracketing step, relative to the amplitude
+
+
+@dataclass(frozen=True)
+class CriticalResult:
+    """The critical drive at one frequency.
+
+    Attributes
+    ----------
+    gamma : float
+        Critical Froude number Gamma_c = A0 w0² / g (dimensionless).
+    amplitude : float
+        Critical amplitude A0 in m.
+    bracket : (float, float)
+        (A-, A+) in m: no separation at A-, separation at A+ (nonlinear model); for the
+        linear and continuum models both equal ``amplitude``.
+    n_simulations : int
+        Time integrations run (0 for linear and continuum).
+    simulated_time : float
+        Physical time integrated, summed over the runs (s).
+    wall_time : float
+        Wall-clock time of the whole search (s).
+    converged : bool
+        The bracket met rtol and every run was stable.
+    model : str
+        The model that answered ("nonlinear", "linear" or "continuum").
+    criterion : str
+        "geometric" or "force".
+    error_bound : float
+        Relative error bound of ``gamma``: the bracket width (A+ - A-) / A+ for the
+        nonlinear model (the model's own threshold lies inside), the derived bound of
+        ``model_error_bounds`` against the nonlinear onset for linear and continuum.
+    search : str
+        "brent", "bisect" or "none".
+    omega : float
+        Drive angular frequency (rad/s).
+    message : str
+        How the search ended.
+    """
+
+    gamma: float
+    amplitude: float
+    bracket: tuple[float, float]
+    n_simulations: int
+    simulated_time: float
+    wall_time: float
+    converged: bool
+    model: str
+    criterion: str
+    error_bound: float
+    search: str
+    omega: float
+    message: str = ""
+
+    @property
+    def gamma_bracket(self) -> tuple[float, float]:
+        """(Gamma-, Gamma+) of the bracket."""
+        f = self.gamma / self.amplitude if self.amplitude > 0 else 0.0
+        return (self.bracket[0] * f, self.bracket[1] * f)
+
+
+def linear_threshold(column: Column, omega):
+    """Critical Froude number of the discrete linear model: 1 / |W_N| (dimensionless).
+
+    The drive at which the top bead's acceleration amplitude reaches g, i.e. where the
+    top Hertz contact unloads. The linear model has only this threshold: linearised, the
+    top overlap would reach zero only at 1.5 times that drive, an artefact of linearising
+    xi^{3/2} about a point where it vanishes (in the nonlinear column the force and the
+    geometric criteria differ by ~1 %). Both criteria therefore share it; the geometric
+    one carries the larger error bound (``model_error_bounds``).
+    """
+    om = check_omega(omega, allow_zero=False)
+    val = 1.0 / np.abs(linear_response(column, om))
+    return float(val) if np.ndim(val) == 0 else val
+
+
+def _hertz_deviation(strain: np.ndarray) -> np.ndarray:
+    """max over |e| <= strain of |(1+e)^{3/2} - 1 - 3e/2| / (3 strain / 2): the relative
+    deviation of the Hertz force from its linearisation over the visited strain range.
+    The worst e is -strain (compression release is the most nonlinear; open contact: 0)."""
+    e = np.minimum(strain, 1.0)
+    lo = np.abs(np.maximum(1.0 - e, 0.0) ** 1.5 - 1.0 + 1.5 * e)
+    hi = np.abs((1.0 + strain) ** 1.5 - 1.0 - 1.5 * strain)
+    return np.maximum(lo, hi) / (1.5 * np.maximum(strain, 1e-300))
+
+
+def model_error_bounds(column: Column, omega: float, criterion: str = "geometric"
+                       ) -> dict[str, float]:
+    """Relative error bounds of the linear and continuum answers against the nonlinear onset.
+
+    Derivation (first order in the nonlinearity). At the linear threshold drive, contact k
+    oscillates with strain amplitude eps_k = A0 |W_k - W_{k+1}| / Xi_k. Over that range the
+    Hertz force deviates from its linearisation by at most delta = max_k
+    ``_hertz_deviation(eps_k)`` relative to the linear force swing, i.e. the column acts as
+    one whose stiffnesses are off by up to delta. A relative stiffness change delta moves
+    every frequency by delta/2, so it changes the threshold by at most
+    delta (1 + |d ln Gamma_lin / d ln w| / 2): the first term for the forces, the second
+    for the shifted response curve (the slope is large near a resonance).
+    The continuum answer adds its exact distance to the discrete linear model, and for
+    the geometric criterion the distance between the linear force and geometric thresholds.
+
+    Both bounds are estimates of the size of the neglected physics, not rigorous
+    inequalities; ``tests/test_critical.py`` checks them against simulated onsets.
+    """
+    g_lin = linear_threshold(column, omega)
+    amp = g_lin * column.gravity / omega**2
+    full = linear_response(column, omega, full=True)
+    strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
+    delta = float(np.max(_hertz_deviation(strain)))
+    h = 1e-4
+    slope = abs(math.log(linear_threshold(column, omega * (1 + h))
+                         / linear_threshold(column, omega * (1 - h)))) / (2 * h)
+    lin = delta * (1.0 + 0.5 * slope)
+    if criterion == "geometric":
+        # the top overlap must open, not only unload: the contact's strain swing goes
+        # from ~1/3 of Xi_top in the linearised picture to 1 (a full Hertz deviation)
+        lin += float(_hertz_deviation(np.array([1.0]))[0])
+    cont = continuum_inverse_response(column, omega)
+    cont_extra = abs(cont - g_lin) / g_lin
+    return {"linear": lin, "continuum": lin + cont_extra, "max_strain": float(np.max(strain)),
+            "hertz_deviation": delta, "log_slope": slope}
+
+
+def _check_options(sim_options: dict | None) -> dict:
+    opts = dict(sim_options or {})
+    unknown = set(opts) - _SIM_OPTIONS
+    if unknown:
+        raise ValueError(f"unknown simulation option(s) {sorted(unknown)}; allowed: "
+                         f"{sorted(_SIM_OPTIONS)}")
+    return opts
+
+
+class _BracketClosed(Exception):
+    """Raised inside the root finder once the evaluated points bracket the root to rtol."""
+
+
+class _Counter:
+    """Runs simulations for one search and keeps their bookkeeping."""
+
+    def __init__(self, column, omega, criterion, opts, bar):
+        self.column, self.omega, self.criterion, self.opts, self.bar = (
+            column, omega, criterion, opts, bar)
+        self.n = 0
+        self.sim_time = 0.0
+        self.all_stable = True
+        self.points: list[tuple[float, float]] = []  # (amplitude, margin)
+
+    def margin(self, amp: float) -> float:
+        for a, m in self.points:  # scipy re-evaluates the bracket ends: never twice
+            if a == amp:
+                return m
+        res = simulate(self.column, Drive(amp, self.omega), criterion=self.criterion,
+                       **self.opts)
+        self.n += 1
+        self.sim_time += res.n_steps * res.dt
+        self.all_stable &= res.stable
+        self.points.append((amp, res.margin))
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.column.gravity:.5g}")
+        return res.margin
+
+    def bracket(self) -> tuple[float, float]:
+        """Tightest (A-, A+) among the evaluated points (margin >= 0 at A-, < 0 at A+)."""
+        lo = max((a for a, m in self.points if m >= 0), default=math.nan)
+        hi = min((a for a, m in self.points if m < 0), default=math.nan)
+        return lo, hi
+
+
+def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float, float] | None:
+    """A sign-change bracket of the margin, grown by secant steps from the linear guess.
+
+    The margin is exactly 1 at A0 = 0 (the static column), a free first point, and close
+    to linear in A0 below the threshold; each secant step overshoots by a little so that
+    the sign change is usually found by the second simulation.
+    """
+    a_prev, m_prev = 0.0, 1.0
+    a = min(guess, amp_max)
+    while True:
+        m = cnt.margin(a)
+        if m < 0:
+            return a_prev, a
+        if a >= amp_max:
+            return None
+        slope = (m - m_prev) / (a - a_prev)
+        step = -m / slope * (1.0 + SECANT_OVERSHOOT) if slope < 0 else math.inf
+        a_prev, m_prev = a, m
+        a = min(a + min(max(step, SECANT_MIN_STEP * a), a), amp_max)
+
+
+def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
+                    criterion: str = "geometric", model: str = "nonlinear",
+                    search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
+                    sim_options: dict | None = None) -> CriticalResult:
+    """The critical Froude number Gamma_c at drive frequency ``omega``.
+
+    Parameters
+    ----------
+    column : Column
+    omega : float
+        Drive angular frequency in rad/s (> 0).
+    rtol : float
+        Relative tolerance: the search stops once (A+ - A-) / A+ < rtol; for ``auto`` the
+        error bound a cheaper model must meet. In (0, 1).
+    criterion : {"geometric", "force"}
+        Separation criterion (see ``shakenv.simulate``).
+    model : {"nonlinear", "linear", "continuum", "auto"}
+    search : {"brent", "bisect"}
+        Search on the nonlinear model (ignored by the others).
+    progress : bool
+        Show a progress bar of the simulations.
+    max_gamma : float
+        Give up (converged=False) if no separation is found below this Froude number.
+    sim_options : dict, optional
+        Passed to ``shakenv.simulate`` (periods, method, dt, start, transient,
+        max_bead_steps); unknown keys raise ValueError.
+
+    Returns
+    -------
+    CriticalResult
+    """
+    if not isinstance(column, Column):
+        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    omega = check_positive("omega", omega, unit="rad/s")
+    rtol = check_positive("rtol", rtol)
+    if rtol >= 1:
+        raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
+    if criterion not in ("geometric", "force"):
+        raise ValueError(f"criterion must be 'geometric' or 'force', got {criterion!r}")
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    max_gamma = check_positive("max_gamma", max_gamma)
+    opts = _check_options(sim_options)
+    t0 = time.perf_counter()
+    g = column.gravity
+
+    if model in ("auto", "linear", "continuum"):
+        bounds = model_error_bounds(column, omega, criterion)
+        chosen = model
+        if model == "auto":
+            chosen = next((m for m in ("continuum", "linear") if bounds[m] <= rtol),
+                          "nonlinear")
+        if chosen != "nonlinear":
+            gam = (continuum_inverse_response(column, omega) if chosen == "continuum"
+                   else linear_threshold(column, omega))
+            amp = gam * g / omega**2
+            why = "" if model != "auto" else (
+                f"auto: bound {bounds[chosen]:.2g} <= rtol {rtol:g}")
+            return CriticalResult(gamma=gam, amplitude=amp, bracket=(amp, amp),
+                                  n_simulations=0, simulated_time=0.0,
+                                  wall_time=time.perf_counter() - t0, converged=True,
+                                  model=chosen, criterion=criterion,
+                                  error_bound=bounds[chosen], search="none", omega=omega,
+                                  message=why or f"{chosen} model")
+
+    bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="sim", leave=False) if progress else None
+    try:
+        cnt = _Counter(column, omega, criterion, opts, bar)
+        guess = linear_threshold(column, omega) * g / omega**2
+        amp_max = max_gamma * g / omega**2
+        br = _initial_bracket(cnt, min(guess, amp_max), amp_max)
+        if br is None:
+            return CriticalResult(
+                gamma=max_gamma, amplitude=amp_max,
+                bracket=cnt.bracket(), n_simulations=cnt.n, simulated_time=cnt.sim_time,
+                wall_time=time.perf_counter() - t0, converged=False, model="nonlinear",
+                criterion=criterion, error_bound=math.inf, search=search, omega=omega,
+                message=f"no separation up to Gamma = max_gamma = {max_gamma:g}")
+        lo, hi = br
+        if search == "bisect":
+            while (hi - lo) / hi >= rtol:
+                mid = 0.5 * (lo + hi)
+                if cnt.margin(mid) < 0:
+                    hi = mid
+                else:
+                    lo = mid
+            root = 0.5 * (lo + hi)
+        else:
+            # brentq to well inside the tolerance, then close a sign-change bracket
+            def f(a: float) -> float:
+                if a == 0.0:
+                    return 1.0
+                m = cnt.margin(a)
+                b_lo, b_hi = cnt.bracket()
+                if (b_hi - b_lo) / b_hi < rtol:
+                    raise _BracketClosed(a)
+                return m
+
+            try:
+                root = brentq(f, lo, hi, xtol=0.45 * rtol * max(lo, 0.5 * hi),
+                              rtol=4 * np.finfo(float).eps, maxiter=100)
+            except _BracketClosed:
+                b_lo, b_hi = cnt.bracket()
+                # linear interpolation of the margin inside the closed bracket
+                m_lo = dict(cnt.points)[b_lo]
+                m_hi = dict(cnt.points)[b_hi]
+                root = b_lo + (b_hi - b_lo) * m_lo / (m_lo - m_hi)
+            step = 0.4 * rtol * root
+            for _ in range(8):
+                lo, hi = cnt.bracket()
+                if (hi - lo) / hi < rtol:
+                    break
+                # probe just beside the root estimate, on the side where the bracket is wide
+                a = root - step if root - lo > hi - root else root + step
+                cnt.margin(min(max(a, lo), hi))
+                step *= 2
+            lo, hi = cnt.bracket()
+            root = min(max(root, lo), hi)
+    finally:
+        if bar is not None:
+            bar.close()
+    width = (hi - lo) / hi
+    converged = bool(width < rtol and cnt.all_stable)
+    msg = "converged" if converged else (
+        "an unstable run" if not cnt.all_stable else f"bracket width {width:.2g} >= rtol")
+    return CriticalResult(gamma=root * omega**2 / g, amplitude=root, bracket=(lo, hi),
+                          n_simulations=cnt.n, simulated_time=cnt.sim_time,
+                          wall_time=time.perf_counter() - t0, converged=converged,
+                          model="nonlinear", criterion=criterion, error_bound=width,
+                          search=search, omega=omega, message=msg)
+
+
+def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | None = None,
+                   progress: bool = True, **kw) -> list[CriticalResult]:
+    """``critical_froude`` over many frequencies, on all cores, with a progress bar.
+
+    The searches are independent; they run in a thread pool (the numba kernel releases the
+    GIL), ``workers`` threads (default: the number of cores). Keyword arguments go to
+    ``critical_froude``.
+    """
+    om = np.atleast_1d(check_omega(omegas, allow_zero=False))
+    if workers is None:
+        import os
+
+        workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else (os.cpu_count() or 1))
+    kw.pop("progress", None)
+    out: list[CriticalResult | None] = [None] * om.size
+    bar = tqdm(total=om.size, desc="critical curve", unit="omega", disable=not progress)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futs = {pool.submit(critical_froude, column, float(w), **kw): i
+                for i, w in enumerate(om)}
+        from concurrent.futures import as_completed
+
+        for f in as_completed(futs):
+            out[futs[f]] = f.result()
+            bar.update(1)
+    bar.close()
+    return out  # type: ignore[return-value]
