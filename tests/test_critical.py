@@ -1,0 +1,133 @@
+"""Critical-drive search: oracles are the search's own definition (brackets), the linear
+model, the continuum theory's small-frequency form, and convergence in dt."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from analysis.critical import (
+    critical_curve,
+    critical_froude,
+    linear_threshold,
+    model_error_bounds,
+)
+from shakenv import Column, Drive, linear_response, simulate
+from shakenv.continuum import inverse_response
+from shakenv.simulate import plan_simulation
+
+PAPER = Column.paper()
+
+
+@pytest.mark.parametrize("criterion", ["geometric", "force"])
+def test_bisect_and_brent_agree_within_rtol(criterion):
+    rtol = 1e-3
+    b = critical_froude(PAPER, 120.0, rtol=rtol, criterion=criterion, search="bisect")
+    r = critical_froude(PAPER, 120.0, rtol=rtol, criterion=criterion, search="brent")
+    assert b.converged and r.converged
+    # both brackets contain the same threshold of the same model: they must overlap, and
+    # each estimate lies within its own bracket of relative width < rtol
+    assert (b.bracket[1] - b.bracket[0]) / b.bracket[1] < rtol
+    assert (r.bracket[1] - r.bracket[0]) / r.bracket[1] < rtol
+    assert max(b.bracket[0], r.bracket[0]) <= min(b.bracket[1], r.bracket[1])
+    assert abs(b.gamma / r.gamma - 1) < rtol
+    # brackets are honest: no separation at A-, separation at A+
+    for amp, sep in ((r.bracket[0], False), (r.bracket[1], True)):
+        assert simulate(PAPER, Drive(amp, 120.0), criterion=criterion).separated is sep
+
+
+def test_gamma_c_tends_to_one_at_low_frequency():
+    omegas = [20.0, 10.0, 5.0, 2.0]
+    gam = [critical_froude(PAPER, w, rtol=1e-3).gamma for w in omegas]
+    # Gamma_c(w) rises monotonically towards 1 as w falls (physics.md section 5)
+    assert all(np.diff(gam) > 0), gam
+    deficit = 1.0 - np.array(gam)
+    assert np.all(deficit > 0)
+    assert np.all(np.diff(deficit) < 0)
+    # and the deficit at 2 rad/s is a small fraction of the one at 20 rad/s
+    assert deficit[-1] < 0.5 * deficit[0]
+
+
+def test_continuum_amplitude_follows_small_frequency_form():
+    # A0 = g R^{-1} / w² = g / w² - (2/5) g T + O(w²): the difference shrinks like w²
+    g, t = PAPER.gravity, PAPER.time_scale
+    omegas = np.array([2.0, 4.0, 8.0])
+    diffs = []
+    for w in omegas:
+        res = critical_froude(PAPER, w, model="continuum")
+        assert res.model == "continuum" and res.n_simulations == 0
+        diffs.append(abs(res.amplitude - (g / w**2 - 0.4 * g * t)))
+    slope = np.polyfit(np.log(omegas), np.log(diffs), 1)[0]
+    assert abs(slope - 2.0) < 0.2, slope  # next Taylor term is w^4 in R^{-1}, w^2 in A0
+
+
+@pytest.mark.parametrize("omega", [30.0, 120.0, 300.0])
+def test_linear_model_equals_inverse_linear_response(omega):
+    res = critical_froude(PAPER, omega, model="linear")
+    assert res.model == "linear" and res.n_simulations == 0
+    assert res.gamma == pytest.approx(1.0 / abs(linear_response(PAPER, omega)), rel=1e-14)
+    assert res.gamma == linear_threshold(PAPER, omega)
+
+
+@pytest.mark.parametrize("criterion", ["geometric", "force"])
+def test_drives_within_1e4_of_threshold_are_classified(criterion):
+    fine = critical_froude(PAPER, 120.0, rtol=1e-6, criterion=criterion)
+    assert fine.converged
+    a_c = math.sqrt(fine.bracket[0] * fine.bracket[1])
+    # the threshold is known to 1e-6, so 1e-4 either side is unambiguous
+    below = simulate(PAPER, Drive(a_c * (1 - 1e-4), 120.0), criterion=criterion)
+    above = simulate(PAPER, Drive(a_c * (1 + 1e-4), 120.0), criterion=criterion)
+    assert not below.separated and below.margin > 0
+    assert above.separated and above.margin < 0
+    # the margin is continuous: both are small compared with its static value 1
+    assert abs(below.margin) < 0.01 and abs(above.margin) < 0.01
+
+
+@pytest.mark.parametrize("omega", [50.0, 120.0])
+def test_halving_dt_changes_gamma_c_by_less_than_rtol_over_3(omega):
+    rtol = 1e-3
+    auto_dt = plan_simulation(PAPER, Drive(1e-5, omega)).dt
+    ref = critical_froude(PAPER, omega, rtol=1e-5, sim_options={"dt": auto_dt})
+    half = critical_froude(PAPER, omega, rtol=1e-5, sim_options={"dt": auto_dt / 2})
+    assert ref.converged and half.converged
+    assert abs(half.gamma / ref.gamma - 1) < rtol / 3
+
+
+def test_auto_picks_simulator_near_resonance_and_bounds_hold():
+    res = critical_froude(PAPER, 120.0, model="auto", rtol=1e-3)
+    assert res.model == "nonlinear" and res.error_bound < 1e-3
+    # a loose tolerance lets a cheap model answer, and the result says which and how well
+    loose = critical_froude(PAPER, 20.0, model="auto", rtol=0.3, criterion="force")
+    assert loose.model in ("linear", "continuum") and loose.error_bound <= 0.3
+    # the derived bounds must cover the actual nonlinear deviation (checked, not assumed)
+    for w in (20.0, 120.0, 180.0):
+        sim = critical_froude(PAPER, w, criterion="force").gamma
+        b = model_error_bounds(PAPER, w, "force")
+        assert abs(linear_threshold(PAPER, w) / sim - 1) <= b["linear"]
+        assert abs(inverse_response(PAPER, w) / sim - 1) <= b["continuum"]
+
+
+def test_critical_curve_matches_single_calls():
+    omegas = [60.0, 120.0]
+    curve = critical_curve(PAPER, omegas, workers=2, progress=False)
+    for w, res in zip(omegas, curve, strict=True):
+        single = critical_froude(PAPER, w)
+        assert res.omega == w
+        assert res.gamma == single.gamma  # same deterministic search, same kernel
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="omega"):
+        critical_froude(PAPER, -1.0)
+    with pytest.raises(ValueError, match="rtol"):
+        critical_froude(PAPER, 100.0, rtol=0.0)
+    with pytest.raises(ValueError, match="model"):
+        critical_froude(PAPER, 100.0, model="quantum")
+    with pytest.raises(ValueError, match="search"):
+        critical_froude(PAPER, 100.0, search="golden")
+    with pytest.raises(ValueError, match="criterion"):
+        critical_froude(PAPER, 100.0, criterion="visual")
+    with pytest.raises(ValueError, match="unknown simulation option"):
+        critical_froude(PAPER, 100.0, sim_options={"peroids": 3})
