@@ -232,6 +232,7 @@ def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float
 def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                     criterion: str = "geometric", model: str = "nonlinear",
                     search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
+                    bracket: tuple[float, float] | None = None,
                     sim_options: dict | None = None) -> CriticalResult:
     """The critical Froude number Gamma_c at drive frequency ``omega``.
 
@@ -252,6 +253,10 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         Show a progress bar of the simulations.
     max_gamma : float
         Give up (converged=False) if no separation is found below this Froude number.
+    bracket : (float, float), optional
+        A starting bracket (Gamma-, Gamma+) instead of the secant bracketing from the
+        linear model's guess (the paper's procedure starts from a coarse bracket). Both
+        ends are simulated; if they do not bracket a separation the result says so.
     sim_options : dict, optional
         Passed to ``shakenv.simulate`` (periods, method, dt, start, transient,
         max_bead_steps); unknown keys raise ValueError.
@@ -301,14 +306,24 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         cnt = _Counter(column, omega, criterion, opts, bar)
         guess = linear_threshold(column, omega) * g / omega**2
         amp_max = max_gamma * g / omega**2
-        br = _initial_bracket(cnt, min(guess, amp_max), amp_max)
+        if bracket is not None:
+            b_lo, b_hi = (check_positive("bracket", b, allow_zero=True) for b in bracket)
+            if not b_lo < b_hi:
+                raise ValueError(f"bracket must be (Gamma-, Gamma+) with Gamma- < Gamma+, "
+                                 f"got {bracket!r}")
+            a_lo, a_hi = b_lo * g / omega**2, b_hi * g / omega**2
+            ok = (a_lo == 0 or cnt.margin(a_lo) >= 0) and cnt.margin(a_hi) < 0
+            br = (a_lo, a_hi) if ok else None
+        else:
+            br = _initial_bracket(cnt, min(guess, amp_max), amp_max)
         if br is None:
             return CriticalResult(
                 gamma=max_gamma, amplitude=amp_max,
                 bracket=cnt.bracket(), n_simulations=cnt.n, simulated_time=cnt.sim_time,
                 wall_time=time.perf_counter() - t0, converged=False, model="nonlinear",
                 criterion=criterion, error_bound=math.inf, search=search, omega=omega,
-                message=f"no separation up to Gamma = max_gamma = {max_gamma:g}")
+                message=f"no separation up to Gamma = max_gamma = {max_gamma:g}"
+                if bracket is None else f"the bracket {bracket!r} holds no sign change")
         lo, hi = br
         if search == "bisect":
             while (hi - lo) / hi >= rtol:

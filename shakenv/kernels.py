@@ -29,7 +29,10 @@ Integrators (``method`` codes)
   (exactly that at beta = 0); the damping force of the closing kick is evaluated at the
   extrapolated velocity v_{n+1/2} + dt/2 a_n, which keeps the scheme second order.
   Explicit, so stable only for dt below both the elastic limit 2 / omega_max and the
-  damping limit ~2 / lambda_max.
+  damping limit 1 / lambda_max. (For v' = -lambda v the step is a two-term recurrence
+  with characteristic polynomial mu² - (1 - 3z/2) mu - z/2, z = dt lambda, which has the
+  root mu = -1 at z = 1: half the 2 / lambda of the plain lagged-velocity kick, the price
+  of second order. Running at z = 1 silently gives wrong amplitudes.)
 1 ``imex``: the same elastic kicks and drift, with the damping taken by the trapezoidal
   rule: the closing kick solves ``(I + dt/2 M(w_{n+1})) v_{n+1} = rhs`` with M the
   tridiagonal damping matrix (Thomas algorithm, O(N) per step). Second order and stable
@@ -53,7 +56,7 @@ D_MIN_TOP_FORCE = 4  # min unclamped top contact force per mass in the window, m
 D_RESPONSE_RE = 5  # projection of w_N on exp(i w t) over whole judged periods, / A0
 D_RESPONSE_IM = 6
 D_STIFF_RATIO = 7  # max over steps of dt * omega_gershgorin / 2 (elastic stability <1)
-D_DAMP_RATIO = 8  # max over steps of dt * lambda_gershgorin / 2 (explicit damping <1)
+D_DAMP_RATIO = 8  # max over steps of dt * lambda_gershgorin (explicit damping < 1)
 D_ENERGY_MAX = 9  # max sampled excess energy per mass, m²/s²
 D_ENERGY_FIRST = 10  # excess energy at step 0
 D_ENERGY_LAST = 11  # excess energy at the last step
@@ -340,7 +343,7 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
         r = 0.5 * dt * math.sqrt(om2)
         if r > stiff_ratio:
             stiff_ratio = r
-        r = 0.5 * dt * lam
+        r = dt * lam
         if r > damp_ratio:
             damp_ratio = r
 

@@ -76,7 +76,7 @@ class SimResult:
         The run stayed inside the integrator's stability region, the state stayed finite
         and no bead passed its neighbour.
     stiffness_ratio, damping_ratio : float
-        Max over steps of dt omega_max / 2 and dt lambda_max / 2 (Gershgorin bounds of the
+        Max over steps of dt omega_max / 2 and dt lambda_max (Gershgorin bounds of the
         tangent stiffness and damping matrices). The explicit scheme needs both < 1, the
         implicit-damping scheme the first.
     energy_initial, energy_final, max_energy : float
@@ -176,12 +176,12 @@ def _column_limits(column: Column) -> tuple[float, float, float]:
 def stability_limits(column: Column) -> dict[str, float]:
     """Static stability limits of the integrators (s), from Gershgorin bounds.
 
-    Returns ``{"elastic": 2 / omega_max, "damping": 2 / lambda_max}``: the explicit
+    Returns ``{"elastic": 2 / omega_max, "damping": 1 / lambda_max}``: the explicit
     ``verlet`` needs dt below both, ``imex`` only below the elastic one. Large amplitudes
     stiffen the contacts (s ~ xi^{1/2}); the run monitors the actual ratios.
     """
     om_max, lam_max, _ = _column_limits(column)
-    return {"elastic": 2.0 / om_max, "damping": 2.0 / lam_max if lam_max > 0 else math.inf}
+    return {"elastic": 2.0 / om_max, "damping": 1.0 / lam_max if lam_max > 0 else math.inf}
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
@@ -219,7 +219,7 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
 
     om_max, lam_max, om1 = _column_limits(column)
     dt_el = 2.0 / om_max
-    dt_damp = 2.0 / lam_max if lam_max > 0 else math.inf
+    dt_damp = 1.0 / lam_max if lam_max > 0 else math.inf  # see shakenv.kernels, verlet
     period = drive.period
     amp = drive.amplitude
 

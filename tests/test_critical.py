@@ -131,3 +131,17 @@ def test_bad_input_is_refused():
         critical_froude(PAPER, 100.0, criterion="visual")
     with pytest.raises(ValueError, match="unknown simulation option"):
         critical_froude(PAPER, 100.0, sim_options={"peroids": 3})
+
+
+def test_explicit_and_implicit_integrators_agree_on_gamma_c():
+    # Two different schemes (explicit Verlet at half its damping limit, imex at the auto
+    # step) on the same equations must find the same threshold: each is converged in dt to
+    # < rtol/3 (test above), so they may differ by at most ~rtol. This caught a stability
+    # bound that was a factor 2 too loose for the explicit scheme (wrong Gamma_c by 2.6 %).
+    from shakenv.simulate import stability_limits
+
+    lim = stability_limits(PAPER)
+    ex = critical_froude(PAPER, 120.0, sim_options={
+        "method": "verlet", "dt": 0.5 * min(lim["elastic"], lim["damping"])})
+    im = critical_froude(PAPER, 120.0, sim_options={"method": "imex"})
+    assert abs(ex.gamma / im.gamma - 1) < 1e-3
