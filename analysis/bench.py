@@ -23,7 +23,7 @@ from shakenv import Column, Drive, linear_response, simulate
 from shakenv import kernels as K
 from shakenv.simulate import stability_limits
 
-__all__ = ["scipy_response", "bench_sim", "bench_critical", "machine_line",
+__all__ = ["scipy_run", "ScipyRun", "scipy_response", "bench_sim", "bench_critical", "machine_line",
            "SCIPY_METHODS", "shakenv_response"]
 
 SCIPY_METHODS = ("RK45", "DOP853", "Radau", "BDF", "LSODA")
@@ -82,14 +82,26 @@ def _sparsity(n: int):
     return bmat([[None, eye], [tri, tri]]).tocsc()
 
 
-def scipy_response(column: Column, drive: Drive, method: str, rtol: float, *,
-                   transient_periods: int = 1, periods: int = 2,
-                   samples_per_period: int = 256) -> tuple[complex, float, int]:
-    """A_N / A0 by scipy.integrate.solve_ivp from the linear steady state.
+@dataclass(frozen=True)
+class ScipyRun:
+    """One solve_ivp integration: response, geometric margin and cost."""
 
-    Same start, span and projection as ``shakenv_response``: ``transient_periods`` then
-    ``periods`` whole periods projected by the rectangle rule on ``samples_per_period``
-    points per period (dense output). Returns (response, wall time s, nfev).
+    response: complex
+    margin: float
+    wall_time: float
+    nfev: int
+    simulated_time: float
+
+
+def scipy_run(column: Column, drive: Drive, method: str, rtol: float, *,
+              transient: float, periods: int, samples_per_period: int = 512) -> ScipyRun:
+    """Integrate with scipy.integrate.solve_ivp from the linear steady state.
+
+    Same start, span, projection and margin as ``shakenv.simulate``: ``transient`` seconds,
+    then ``periods`` whole periods in which the response is projected (rectangle rule) and
+    the geometric margin min xi_top / Xi_top taken, both on ``samples_per_period`` points
+    per period of the dense output. atol is rtol x 1e-3 of the static overlaps (and of
+    their rate at w0), the scale on which separation is decided.
     """
     n = column.n_beads
     wk = drive.amplitude * linear_response(column, drive.omega, full=True)
@@ -97,9 +109,9 @@ def scipy_response(column: Column, drive: Drive, method: str, rtol: float, *,
     rhs = _make_rhs(column, drive)
     rhs(0.0, y0)  # compile outside the timing
     period = drive.period
-    t_end = (transient_periods + periods) * period
+    t_end = transient + periods * period
     m = periods * samples_per_period
-    t_eval = t_end - period * periods + period * np.arange(1, m + 1) / samples_per_period
+    t_eval = transient + period * np.arange(1, m + 1) / samples_per_period
     scale = np.concatenate([column.static_compressions,
                             column.static_compressions * drive.omega])
     kw: dict = {"rtol": rtol, "atol": 1e-3 * rtol * scale}
@@ -113,9 +125,19 @@ def scipy_response(column: Column, drive: Drive, method: str, rtol: float, *,
     if not sol.success:
         raise RuntimeError(f"solve_ivp {method} failed: {sol.message}")
     w_top = sol.y[n - 1]
-    ph = drive.omega * sol.t
-    resp = 2.0 / (drive.amplitude * m) * np.sum(w_top * np.exp(-1j * ph))
-    return complex(resp), wall, int(sol.nfev)
+    w_below = sol.y[n - 2] if n > 1 else drive.amplitude * np.cos(drive.omega * sol.t)
+    xi_top = column.static_compressions[-1]
+    margin = float(np.min(1.0 + (w_below - w_top) / xi_top))
+    resp = 2.0 / (drive.amplitude * m) * np.sum(w_top * np.exp(-1j * drive.omega * sol.t))
+    return ScipyRun(complex(resp), margin, wall, int(sol.nfev), t_end)
+
+
+def scipy_response(column: Column, drive: Drive, method: str, rtol: float, *,
+                   transient_periods: int = 1, periods: int = 2) -> tuple[complex, float, int]:
+    """(A_N / A0, wall time s, nfev) by solve_ivp over the span of ``shakenv_response``."""
+    r = scipy_run(column, drive, method, rtol, transient=transient_periods * drive.period,
+                  periods=periods, samples_per_period=256)
+    return r.response, r.wall_time, r.nfev
 
 
 def shakenv_response(column: Column, drive: Drive, method: str, dt: float | None, *,

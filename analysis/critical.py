@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -176,11 +176,13 @@ class _BracketClosed(Exception):
 
 
 class _Counter:
-    """Runs simulations for one search and keeps their bookkeeping."""
+    """Evaluates the margin for one search and keeps the bookkeeping.
 
-    def __init__(self, column, omega, criterion, opts, bar):
-        self.column, self.omega, self.criterion, self.opts, self.bar = (
-            column, omega, criterion, opts, bar)
+    ``run(amplitude) -> (margin, simulated_time, stable)`` does one integration.
+    """
+
+    def __init__(self, run, omega: float, gravity: float, bar):
+        self.run, self.omega, self.gravity, self.bar = run, omega, gravity, bar
         self.n = 0
         self.sim_time = 0.0
         self.all_stable = True
@@ -190,16 +192,15 @@ class _Counter:
         for a, m in self.points:  # scipy re-evaluates the bracket ends: never twice
             if a == amp:
                 return m
-        res = simulate(self.column, Drive(amp, self.omega), criterion=self.criterion,
-                       **self.opts)
+        m, sim_time, stable = self.run(amp)
         self.n += 1
-        self.sim_time += res.n_steps * res.dt
-        self.all_stable &= res.stable
-        self.points.append((amp, res.margin))
+        self.sim_time += sim_time
+        self.all_stable &= bool(stable)
+        self.points.append((amp, m))
         if self.bar is not None:
             self.bar.update(1)
-            self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.column.gravity:.5g}")
-        return res.margin
+            self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.gravity:.5g}")
+        return m
 
     def bracket(self) -> tuple[float, float]:
         """Tightest (A-, A+) among the evaluated points (margin >= 0 at A-, < 0 at A+)."""
@@ -233,7 +234,9 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                     criterion: str = "geometric", model: str = "nonlinear",
                     search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
                     bracket: tuple[float, float] | None = None,
-                    sim_options: dict | None = None) -> CriticalResult:
+                    sim_options: dict | None = None,
+                    margin_function: Callable[[float], tuple[float, float, bool]] | None = None
+                    ) -> CriticalResult:
     """The critical Froude number Gamma_c at drive frequency ``omega``.
 
     Parameters
@@ -260,6 +263,10 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     sim_options : dict, optional
         Passed to ``shakenv.simulate`` (periods, method, dt, start, transient,
         max_bead_steps); unknown keys raise ValueError.
+    margin_function : callable, optional
+        ``amplitude (m) -> (margin, simulated time (s), stable)`` replacing
+        ``shakenv.simulate`` in the nonlinear search (the benchmarks search with scipy's
+        integrators through it). Its margin must follow ``SimResult.margin``'s convention.
 
     Returns
     -------
@@ -303,7 +310,12 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
 
     bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="sim", leave=False) if progress else None
     try:
-        cnt = _Counter(column, omega, criterion, opts, bar)
+        if margin_function is None:
+            def margin_function(amp: float) -> tuple[float, float, bool]:
+                res = simulate(column, Drive(amp, omega), criterion=criterion, **opts)
+                return res.margin, res.n_steps * res.dt, res.stable
+
+        cnt = _Counter(margin_function, omega, g, bar)
         guess = linear_threshold(column, omega) * g / omega**2
         amp_max = max_gamma * g / omega**2
         if bracket is not None:
