@@ -1,0 +1,70 @@
+"""Fig. 1 of the paper, with the discrete linear model added.
+
+R^{-1}_el (theory, beta = 0, dash-dotted), R^{-1}_sa (simulated response at A0 = 0.01 mm,
+circles), R^{-1}_theo (dissipative theory, beta = 127 m²/s, full line), Gamma_c(w0) (direct
+simulation with the paper's bisection, dashed) and the discrete linear model (N = 60).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from analysis.critical import critical_curve
+from shakenv import Column, Drive, linear_inverse_response, simulate
+from shakenv.continuum import inverse_response
+
+__all__ = ["fig1_data", "make_fig1"]
+
+OMEGA_RANGE = (2.0, 250.0)
+
+
+def fig1_data(n_points: int = 25, n_gamma: int = 48, progress: bool = False) -> dict:
+    """The curves of Fig. 1 on the paper's scene (rad/s and dimensionless values)."""
+    col = Column.paper()
+    elastic = col.replace(beta=0.0)
+    w = np.linspace(0.0, OMEGA_RANGE[1], 600)
+    w_sa = np.linspace(10.0, OMEGA_RANGE[1], n_points)
+    r_sa = np.array([simulate(col, Drive(1e-5, om)).inverse_response for om in w_sa])
+    w_gc = np.linspace(10.0, OMEGA_RANGE[1], n_gamma)
+    crit = critical_curve(col, w_gc, search="bisect", progress=progress)
+    return {"omega": w, "elastic": inverse_response(elastic, w),
+            "theory": inverse_response(col, w), "linear": linear_inverse_response(col, w),
+            "omega_sa": w_sa, "simulated": r_sa, "omega_gc": w_gc,
+            "gamma_c": np.array([c.gamma for c in crit])}
+
+
+def make_fig1(out_dir: str | Path, data: dict | None = None, progress: bool = False
+              ) -> list[Path]:
+    """Write fig1.png and fig1.pdf into ``out_dir``; returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = data or fig1_data(progress=progress)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    ax.plot(d["omega"], d["elastic"], "-.", color="0.4", label=r"$R^{-1}_{el}$ theory, $\beta=0$")
+    ax.plot(d["omega"], d["theory"], "-", color="C0",
+            label=r"$R^{-1}_{theo}$ theory, $\beta=127\,$m$^2$/s")
+    ax.plot(d["omega"], d["linear"], ":", color="C2", label=r"discrete linear model, $N=60$")
+    ax.plot(d["omega_sa"], d["simulated"], "o", mfc="none", color="C1",
+            label=r"$R^{-1}_{sa}$ simulation, $A_0=0.01\,$mm")
+    ax.plot(d["omega_gc"], d["gamma_c"], "--", color="C3", marker=".",
+            label=r"$\Gamma_c$ simulation (bisection, geometric)")
+    ax.axhline(1.0, color="k", lw=0.5)
+    ax.set_xlim(0, OMEGA_RANGE[1])
+    ax.set_ylim(0, 1.6)
+    ax.set_xlabel(r"$\omega_0$ (rad/s)")
+    ax.set_ylabel(r"$R^{-1}$, $\Gamma_c$ (dimensionless)")
+    ax.set_title("Fig. 1: response and critical Froude number, paper's scene")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    paths = [out / "fig1.png", out / "fig1.pdf"]
+    for p in paths:
+        fig.savefig(p, dpi=130)
+    plt.close(fig)
+    return paths
