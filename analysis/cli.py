@@ -1,6 +1,6 @@
 """Subcommands of the ``shakenv`` command line that live in the analysis layer.
 
-Each subcommand is a function ``add_<name>(subparsers)`` that registers a parser whose
+Each subcommand is a function ``add_cmd_<name>(subparsers)`` that registers a parser whose
 ``func`` attribute runs it; ``add_commands`` registers them all. The top-level parser is
 built in ``agents.cli`` (the top layer), so that every layer registers its own commands.
 """
@@ -35,3 +35,142 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register every analysis-layer subcommand."""
     for name in sorted(n for n in globals() if n.startswith("add_cmd_")):
         globals()[name](sub)
+
+
+def add_cmd_theory(sub: argparse._SubParsersAction) -> None:
+    """``shakenv theory``: R^{-1} on a frequency grid and the theory's summary numbers."""
+    p = sub.add_parser(
+        "theory",
+        help="continuum theory: R^-1 on a frequency grid, resonances, minimum, omega_max",
+        description="Print the continuum theory's inverse response R^-1 (continuum, elastic, "
+        "Taylor orders 2 and 4) on a frequency grid, then the elastic resonances, the "
+        "response minimum and omega_max. With --csv, stdout holds only the CSV grid and the "
+        "summary goes to stderr.",
+    )
+    add_column_options(p)
+    p.add_argument("--omega-min", type=float, default=0.0,
+                   help="lowest frequency in rad/s (default 0)")
+    p.add_argument("--omega-max", type=float, default=400.0,
+                   help="highest frequency in rad/s (default 400)")
+    p.add_argument("--points", type=int, default=41, help="number of frequencies (default 41)")
+    p.add_argument("--csv", action="store_true", help="CSV grid on stdout (summary on stderr)")
+
+    def run(args: argparse.Namespace) -> int:
+        import sys
+
+        import numpy as np
+
+        from analysis.report import theory_grid_table, theory_table
+
+        column = column_from_args(args)
+        lo, hi, n = args.omega_min, args.omega_max, args.points
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi):
+            raise ValueError(f"need 0 <= --omega-min < --omega-max (finite, rad/s), got "
+                             f"{lo!r} and {hi!r}")
+        if n < 2:
+            raise ValueError(f"--points must be an integer >= 2, got {n!r}")
+        grid = theory_grid_table(column, np.linspace(lo, hi, n), csv=args.csv)
+        summary = theory_table(column)
+        if args.csv:
+            print(grid)
+            print(summary, file=sys.stderr)
+        else:
+            print(grid)
+            print()
+            print(summary)
+        return 0
+
+    p.set_defaults(func=run)
+
+
+def add_cmd_figures(sub: argparse._SubParsersAction) -> None:
+    """``shakenv figures``: write the paper's figures (PNG and PDF) and print their paths."""
+    p = sub.add_parser("figures", help="write the paper's figures (PNG and PDF)",
+                       description="Write figures as PNG and PDF into --out and print the "
+                       "paths. fig1: the paper's Fig. 1 from theory, the linear model and "
+                       "simulation (~10 s); fig2, fig3, fig4: the theory's Figs. 2-4.")
+    p.add_argument("--out", required=True, help="output folder (created if missing)")
+    p.add_argument("--only", nargs="+", metavar="NAME", default=None,
+                   help="figure names to write (default: all)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    def run(args: argparse.Namespace) -> int:
+        from analysis.figures import write_figures
+
+        for path in write_figures(args.out, args.only, progress=not args.no_progress):
+            print(path)
+        return 0
+
+    p.set_defaults(func=run)
+
+
+def add_cmd_bench(sub: argparse._SubParsersAction) -> None:
+    """``shakenv bench sim|critical|work-precision|env``: benchmarks that print tables."""
+    p = sub.add_parser("bench", help="benchmarks (tables of time and error, no timed asserts)",
+                       description="Benchmarks. sim: bead-steps per second per integrator and "
+                       "time to 1e-3 in R^-1 against scipy's solve_ivp. critical: the "
+                       "critical-drive searches and the paper's procedure. work-precision: "
+                       "error against time for every method (PNG + markdown) and cost against "
+                       "N. env: environment steps per second.")
+    p.add_argument("which", choices=["sim", "critical", "work-precision", "env"])
+    p.add_argument("--quick", action="store_true",
+                   help="a reduced run (CI smoke test of the benchmark code)")
+    p.add_argument("--out", default="out/bench", help="folder for figures and tables "
+                   "(work-precision; default out/bench)")
+    p.add_argument("--omega", type=float, default=120.0,
+                   help="drive frequency for 'critical' in rad/s (default 120)")
+
+    def run(args: argparse.Namespace) -> int:
+        if args.which == "sim":
+            from analysis.bench import bench_sim
+
+            print(bench_sim(quick=args.quick))
+        elif args.which == "critical":
+            from analysis.bench import bench_critical
+
+            print(bench_critical(omega=args.omega, quick=args.quick))
+        elif args.which == "work-precision":
+            from analysis.workprecision import write_report
+
+            print(write_report(args.out, quick=args.quick))
+            print(f"\nwrote {args.out}/work_precision_response.png, "
+                  f"{args.out}/work_precision_gamma_c.png, {args.out}/scaling.png, "
+                  f"{args.out}/work_precision.md")
+        else:
+            from analysis.bench_env import bench_env
+
+            print(bench_env(quick=args.quick))
+        return 0
+
+    p.set_defaults(func=run)
+
+
+def add_cmd_critical(sub: argparse._SubParsersAction) -> None:
+    """``shakenv critical``: Gamma_c at one or more frequencies."""
+    p = sub.add_parser("critical", help="critical Froude number Gamma_c(w0) of a column",
+                       description="Find the critical Froude number at each --omega with "
+                       "the chosen model and search; prints a table.")
+    add_column_options(p)
+    p.add_argument("--omega", type=float, nargs="+", default=[120.0],
+                   help="drive frequencies in rad/s (default 120)")
+    p.add_argument("--rtol", type=float, default=1e-3, help="relative tolerance (default 1e-3)")
+    p.add_argument("--criterion", choices=["geometric", "force"], default="geometric")
+    p.add_argument("--model", choices=["nonlinear", "linear", "continuum", "auto"],
+                   default="nonlinear")
+    p.add_argument("--search", choices=["brent", "bisect"], default="brent")
+
+    def run(args: argparse.Namespace) -> int:
+        from analysis.critical import critical_curve
+
+        col = column_from_args(args)
+        res = critical_curve(col, args.omega, rtol=args.rtol, criterion=args.criterion,
+                             model=args.model, search=args.search)
+        print("| omega (rad/s) | Gamma_c | A0 (m) | model | error bound | simulations | "
+              "wall (s) |")
+        print("|---:|---:|---:|---|---:|---:|---:|")
+        for r in res:
+            print(f"| {r.omega:g} | {r.gamma:.5f} | {r.amplitude:.4e} | {r.model} | "
+                  f"{r.error_bound:.1e} | {r.n_simulations} | {r.wall_time:.2f} |")
+        return 0
+
+    p.set_defaults(func=run)

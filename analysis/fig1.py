@@ -7,9 +7,8 @@ simulation with the paper's bisection, dashed) and the discrete linear model (N 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
+from matplotlib.figure import Figure
 
 from analysis.critical import critical_curve
 from shakenv import Column, Drive, linear_inverse_response, simulate
@@ -35,18 +34,14 @@ def fig1_data(n_points: int = 25, n_gamma: int = 48, progress: bool = False) -> 
             "gamma_c": np.array([c.gamma for c in crit])}
 
 
-def make_fig1(out_dir: str | Path, data: dict | None = None, progress: bool = False
-              ) -> list[Path]:
-    """Write fig1.png and fig1.pdf into ``out_dir``; returns the paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def make_fig1(column: Column | None = None, progress: bool = False, data: dict | None = None
+              ) -> Figure:
+    """Fig. 1 as a matplotlib Figure (paper's scene; ``column`` must be None or the paper's)."""
+    if column is not None and column != Column.paper():
+        raise ValueError("fig1 is drawn for the paper's column (Column.paper()) only")
     d = data or fig1_data(progress=progress)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig = Figure(figsize=(6.5, 4.5))
+    ax = fig.subplots()
     ax.plot(d["omega"], d["elastic"], "-.", color="0.4", label=r"$R^{-1}_{el}$ theory, $\beta=0$")
     ax.plot(d["omega"], d["theory"], "-", color="C0",
             label=r"$R^{-1}_{theo}$ theory, $\beta=127\,$m$^2$/s")
@@ -58,13 +53,9 @@ def make_fig1(out_dir: str | Path, data: dict | None = None, progress: bool = Fa
     ax.axhline(1.0, color="k", lw=0.5)
     ax.set_xlim(0, OMEGA_RANGE[1])
     ax.set_ylim(0, 1.6)
-    ax.set_xlabel(r"$\omega_0$ (rad/s)")
+    ax.set_xlabel(r"drive frequency $\omega_0$ (rad/s)")
     ax.set_ylabel(r"$R^{-1}$, $\Gamma_c$ (dimensionless)")
     ax.set_title("Fig. 1: response and critical Froude number, paper's scene")
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
-    paths = [out / "fig1.png", out / "fig1.pdf"]
-    for p in paths:
-        fig.savefig(p, dpi=130)
-    plt.close(fig)
-    return paths
+    return fig

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.special import gamma as gamma_fn
-from scipy.special import jv
+from scipy.special import jve
 
 from shakenv.column import Column
 from shakenv.linear import check_omega
@@ -40,7 +40,28 @@ def inverse_response(column: Column, omega):
     om = check_omega(omega)
     y = (1.2 * om * column.length_scale
          / np.sqrt(1.5 * column.kappa - 1j * om * column.beta + 0j))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        val = gamma_fn(0.6) * np.abs((y / 2.0) ** 0.4 * jv(-0.4, y))
-    val = np.where(om == 0.0, 1.0, val)
+    val = gamma_fn(0.6) * _abs_scaled_bessel(y)
     return float(val) if np.ndim(val) == 0 else val
+
+
+def _abs_scaled_bessel(y: np.ndarray) -> np.ndarray:
+    """|(y/2)^{2/5} J_{-2/5}(y)| without overflow, underflow or cancellation.
+
+    Small |y|: the series to (y/2)^6 (its first neglected term is < 1e-19 at |y| < 1e-3), so
+    R^{-1}(0) = 1 exactly and never rounds above 1. Otherwise scipy's exponentially scaled
+    ``jve`` (J = jve exp(|Im y|)) in log form: a strongly damped column's R^{-1} grows
+    like exp(|Im y|) and overflows to inf, never to NaN.
+    """
+    y = np.asarray(y, dtype=np.complex128)
+    out = np.empty(y.shape)
+    small = np.abs(y) < 1e-3
+    q = (y[small] / 2.0) ** 2
+    series = (1.0 - q / 0.6 + q * q / (2.0 * 0.6 * 1.6) - q**3 / (6.0 * 0.6 * 1.6 * 2.6))
+    out[small] = np.abs(series) / gamma_fn(0.6)
+    big = ~small
+    yb = y[big]
+    with np.errstate(divide="ignore", over="ignore"):
+        log_abs = (0.4 * np.log(np.abs(yb / 2.0)) + np.log(np.abs(jve(-0.4, yb)))
+                   + np.abs(yb.imag))
+        out[big] = np.exp(log_abs)
+    return out
