@@ -12,7 +12,11 @@ from shakenv.simulate import SimResult, simulate, simulate_batch, stability_limi
 
 __version__ = "0.1.0"
 
+import shakenv.env  # noqa: E402,F401  (registers shakenv/BeadColumn-v0 with Gymnasium)
+from shakenv.env import BeadColumnEnv, ColumnDistribution  # noqa: E402
+
 __all__ = [
-    "Column", "Drive", "SimResult", "linear_inverse_response", "linear_response", "simulate",
-    "simulate_batch", "stability_limits", "__version__",
+    "BeadColumnEnv", "Column", "ColumnDistribution", "Drive", "SimResult",
+    "linear_inverse_response", "linear_response", "simulate", "simulate_batch",
+    "stability_limits", "__version__",
 ]

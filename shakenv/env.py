@@ -38,8 +38,8 @@ __all__ = ["BeadColumnEnv", "ColumnDistribution", "ENV_ID", "MODELS", "OBS_NAMES
 ENV_ID = "shakenv/BeadColumn-v0"
 MODELS = ("nonlinear", "linear", "continuum", "auto")
 #: Options passed to ``shakenv.simulate`` unless ``sim_options`` overrides them (see the
-#: class docstring, "Arguments", for why these two).
-DEFAULT_SIM_OPTIONS: dict[str, Any] = {"method": "imex", "criterion": "force"}
+#: class docstring, "Arguments", for why).
+DEFAULT_SIM_OPTIONS: dict[str, Any] = {"criterion": "force"}
 _SIM_OPTION_KEYS = frozenset({"periods", "method", "dt", "criterion", "start", "transient",
                               "max_bead_steps"})
 
@@ -190,13 +190,14 @@ class BeadColumnEnv(gym.Env):
 
     `Box(-1, 1, (2,), float32)`, mapped on a log scale onto the drive ranges:
 
-    | Num | Action                 | Min | Max | Physical value                                   |
-    |-----|------------------------|-----|-----|--------------------------------------------------|
-    | 0   | log Froude number      | -1  | 1   | Gamma = Gmin (Gmax/Gmin)^((a0+1)/2), default 0.05..3 |
-    | 1   | log angular frequency  | -1  | 1   | w0 = wmin (wmax/wmin)^((a1+1)/2), default 5..500 rad/s |
+    | Num | Action                | Min | Max | Physical value                         |
+    |-----|-----------------------|-----|-----|----------------------------------------|
+    | 0   | log Froude number     | -1  | 1   | Gamma = Gmin (Gmax / Gmin)^((a0 + 1)/2) |
+    | 1   | log angular frequency | -1  | 1   | w0 = wmin (wmax / wmin)^((a1 + 1)/2)    |
 
-    The amplitude follows as A0 = Gamma g / w0² (g of the column). The default frequency
-    range covers the paper's column from quasi-static shaking to beyond its second
+    Defaults: Gmin, Gmax = 0.05, 3 (`gamma_range`); wmin, wmax = 5, 500 rad/s
+    (`omega_range`). The amplitude follows as A0 = Gamma g / w0² (g of the column). The
+    default frequency range covers the paper's column from quasi-static shaking to beyond its second
     resonance (w_1 ≈ 121, w_2 ≈ 339 rad/s). An action outside [-1, 1] is clipped and
     flagged (`info["action_clipped"]`); an action containing NaN raises ValueError.
 
@@ -225,12 +226,13 @@ class BeadColumnEnv(gym.Env):
     continued by the opening gap; 1 at rest, 0 at onset). For the linear and continuum
     models it is the same quantity in the linear limit, 1 - Gamma |W_N| (top-bead
     acceleration amplitude Gamma |W_N| g reaching g), with |W_N| = 1 / R^{-1} for the
-    continuum. asinh keeps small margins linear and compresses deep openings (the gap can
-    reach thousands of static overlaps at Gamma ~ 3). The descriptors (9-12) map the
-    column's parameters linearly in log onto [-1, 1] by the ranges of
-    `column_distribution` (by the default `ColumnDistribution()` ranges when the column is
-    fixed, so they are constants then; clipped). Entries 0-5 are 0 before the first trial
-    and after a failed one (3-5 only).
+    continuum (with `sim_options={"criterion": "geometric"}` the simulated margin becomes
+    the top overlap's, while the analytic models keep this one). asinh keeps small margins
+    linear and compresses deep openings (the gap can reach thousands of static overlaps at
+    Gamma ~ 3). The descriptors (9-12) map the column's parameters linearly in log onto
+    [-1, 1] by the ranges of `column_distribution` (by the default `ColumnDistribution()`
+    ranges when the column is fixed, so they are constants then; clipped). Entries 0-5 are
+    0 before the first trial and after a failed one (3-5 only).
 
     ## Rewards
 
@@ -284,31 +286,33 @@ class BeadColumnEnv(gym.Env):
       model: separated when Gamma >= 1 / |W_N|, margin 1 - Gamma |W_N|, response |W_N|),
       "continuum" (the same with R^{-1} of the continuum theory) or "auto". Auto rule:
       with the linear threshold Gamma_lin = 1 / |W_N| (one O(N) solve), a drive far from it,
-      Gamma < `auto_band[0]` Gamma_lin or Gamma > `auto_band[1]` Gamma_lin (default 0.5,
-      2), is answered by the linear model, whose verdict there is safe: simulated onsets
-      lie within tens of percent of Gamma_lin (physics.md section 5; on the paper's column
-      the ratio is 0.97..1.21 from 5 to 400 rad/s). Near threshold only the simulator is
-      trusted. `info["model"]` says which answered.
+      Gamma < `auto_band[0]` Gamma_lin or Gamma > `auto_band[1]` Gamma_lin (default 0.4,
+      4), is answered by the linear model, whose verdict (separated or not) is safe there;
+      near threshold only the simulator is trusted. The band comes from simulated onsets
+      (force criterion): Gamma_c / Gamma_lin is 0.97..1.21 on the paper's column
+      (5 to 400 rad/s) but 0.62..2.7 across the sharpest resonance in the default
+      distribution (beta = 10: the Hertz contacts soften and detune the peak), so the
+      band keeps a factor 1.5 beyond both. Widen it for beta < 10. `info["model"]` says
+      which model answered.
     * `budget`: trials per episode (default 32).
     * `gamma_range`: (Gmin, Gmax) of Gamma (default (0.05, 3.0)).
     * `omega_range`: (wmin, wmax) of w0 in rad/s (default (5.0, 500.0)).
     * `trial_cost`: c >= 0 (default 0.01).
-    * `auto_band`: (low, high) of the auto rule (default (0.5, 2.0)).
+    * `auto_band`: (low, high) of the auto rule (default (0.4, 4.0)).
     * `sim_options`: options of `shakenv.simulate` (periods, method, dt, criterion, start,
       transient, max_bead_steps) over the defaults `DEFAULT_SIM_OPTIONS` =
-      {"method": "imex", "criterion": "force"}: the force criterion is the one the linear
-      and continuum models share (so margins mean the same under every model; the
-      geometric one differs by ~1 % in threshold), and the implicit-damping scheme is valid
-      across the whole column distribution, also where simulate's "auto" would take the
-      explicit one close to its damping limit.
+      {"criterion": "force"}: the force criterion is the one the linear and continuum
+      models share, so margins mean the same under every model (the geometric one, the
+      paper's, differs by ~1 % in threshold). Everything else is simulate's default.
     * `timing`: report the simulation's wall time as `info["wall_time"]` (default True).
       Wall times never repeat, so set False where infos must be reproducible (Gymnasium's
       `check_env` compares the infos of two identical steps).
 
-    `info` of a step: gamma, amplitude (m), omega (rad/s), separated, margin (raw, nan on
-    failure), response (|A_N/A0|, nan on failure), best_gamma (inf while none), best_omega
-    (nan while none), model, wall_time (s, the simulation's own or the analytic model's),
-    trials_left, action_clipped, the reward terms, and `failure` (a message) on failure.
+    `info` of a step: gamma, amplitude (m), omega (rad/s), separated, margin (raw, unclipped),
+    response (|A_N/A0|), best_gamma (inf while none), best_omega (rad/s, absent while
+    none), model, wall_time (s, the simulation's own or the analytic model's),
+    trials_left, action_clipped, the reward terms, and on failure `failure` (a message)
+    in place of margin and response. No value is NaN.
 
     ## Version History
 
@@ -322,7 +326,7 @@ class BeadColumnEnv(gym.Env):
                  model: str = "nonlinear", budget: int = 32,
                  gamma_range: tuple[float, float] = (0.05, 3.0),
                  omega_range: tuple[float, float] = (5.0, 500.0), trial_cost: float = 0.01,
-                 auto_band: tuple[float, float] = (0.5, 2.0), sim_options: dict | None = None,
+                 auto_band: tuple[float, float] = (0.4, 4.0), sim_options: dict | None = None,
                  timing: bool = True) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
@@ -558,20 +562,21 @@ class BeadColumnEnv(gym.Env):
         self._done = terminated or truncated
         self._last = trial
         obs = self._observation(trial)
-        best_omega = math.nan
-        if self._best_u is not None:
-            lw = self._log_omega
-            best_omega = math.exp(lw[0] + 0.5 * (self._best_u[1] + 1.0) * (lw[1] - lw[0]))
         info: dict[str, Any] = {
             "gamma": trial.gamma, "amplitude": trial.amplitude, "omega": trial.omega,
-            "separated": bool(trial.separated and not failed), "margin": trial.margin,
-            "response": trial.response,
+            "separated": bool(trial.separated and not failed),
             "best_gamma": self._best_gamma if self._best_gamma is not None else math.inf,
-            "best_omega": best_omega, "model": trial.model, "trials_left": left,
-            "action_clipped": trial.clipped, "potential": phi,
-            "reward_improvement": improvement, "reward_trial_cost": cost,
+            "model": trial.model, "trials_left": left, "action_clipped": trial.clipped,
+            "potential": phi, "reward_improvement": improvement, "reward_trial_cost": cost,
             "reward_failure": fail_charge,
         }
+        if not failed:
+            info["margin"] = trial.margin
+            info["response"] = trial.response
+        if self._best_u is not None:
+            lw = self._log_omega
+            info["best_omega"] = math.exp(lw[0] + 0.5 * (self._best_u[1] + 1.0)
+                                          * (lw[1] - lw[0]))
         if self.timing:
             info["wall_time"] = trial.wall_time
         if failed:
