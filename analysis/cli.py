@@ -174,3 +174,10 @@ def add_cmd_critical(sub: argparse._SubParsersAction) -> None:
         return 0
 
     p.set_defaults(func=run)
+
+
+def add_cmd_sweep(sub: argparse._SubParsersAction) -> None:
+    """``shakenv sweep``: a resumable parameter sweep of Gamma_c (see analysis.sweep)."""
+    from analysis.sweep import add_cmd_sweep as _add
+
+    _add(sub)

@@ -110,8 +110,8 @@ def critical_table(column: Column, omegas=(50.0, 100.0, 120.0, 150.0, 180.0),
     lin = linear_threshold(column, om)
     lines = [f"Column: {column.describe()}; Gamma_c by time integration (brent, rtol {rtol:g}).",
              "",
-             "| w0 (rad/s) | R^-1 continuum | R^-1 linear (N = %d) | Gamma_c geometric | "
-             "Gamma_c force | geometric vs theory | force vs theory |" % column.n_beads,
+             f"| w0 (rad/s) | R^-1 continuum | R^-1 linear (N = {column.n_beads}) | "
+             "Gamma_c geometric | Gamma_c force | geometric vs theory | force vs theory |",
              "|---:|---:|---:|---:|---:|---:|---:|"]
     for w, c, li, g, f in zip(om, cont, lin, geo, force, strict=True):
         lines.append(f"| {w:g} | {c:.4f} | {li:.4f} | {g.gamma:.4f} | {f.gamma:.4f} | "

@@ -23,8 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.bench import SCIPY_METHODS, machine_line, scipy_response, scipy_run, \
-    shakenv_response
+from analysis.bench import SCIPY_METHODS, machine_line, scipy_response, scipy_run, shakenv_response
 from analysis.critical import critical_froude, linear_threshold
 from shakenv import Column, Drive, linear_response
 from shakenv.continuum import inverse_response as continuum_inverse_response
@@ -67,7 +66,8 @@ def _response_points(col: Column, quick: bool, bar) -> list[WorkPoint]:
     shakenv_response(col, drive, "imex", None)  # JIT warm-up
     shakenv_response(col, drive, "verlet", 0.5 * ex)
     for name, dt, m in runs:
-        (resp, _, steps), wall = _best_of(lambda dt=dt, m=m: shakenv_response(col, drive, m, dt), 3)
+        (resp, _, steps), wall = _best_of(
+            lambda dt=dt, m=m: shakenv_response(col, drive, m, dt), 3)
         pts.append(WorkPoint("response", name, f"dt={dt:.2e}", abs(ref / abs(resp) - 1),
                              wall, steps))
         bar.update(1)
@@ -171,10 +171,11 @@ def scaling(quick: bool = False, progress: bool = True) -> tuple[list[dict], dic
             if steps * n > budget:
                 row[f"{name}_per_s"] = math.nan
                 continue
-            shakenv_response(col, d, m, dt, transient_periods=0, periods=1)
-            (_, wall, _), _ = _best_of(
-                lambda m=m, dt=dt: shakenv_response(col, d, m, dt, transient_periods=0,
-                                                    periods=1), 2)
+            def once(col=col, d=d, m=m, dt=dt):
+                return shakenv_response(col, d, m, dt, transient_periods=0, periods=1)
+
+            once()  # JIT warm-up
+            _, wall = _best_of(once, 2)
             row[f"{name}_per_s"] = wall / d.period
         if n <= (300 if quick else 1000):
             _, wall, _ = scipy_response(col, d, "Radau", 1e-4, transient_periods=0, periods=1)

@@ -86,9 +86,12 @@ class Column:
         )
         object.__setattr__(self, "gravity", check_positive("gravity", self.gravity, unit="m/s²"))
         # Derived quantities must be finite too (e.g. kappa=1e300 with a tiny radius overflows).
+        if not self.radius**2.5 > 0.0:
+            raise ValueError(f"length / n_beads = {self.length!r} / {self.n_beads} gives a bead "
+                             "radius too small for a float (radius^2.5 underflows)")
         for name in ("hertz_constant", "damping_constant"):
             v = getattr(self, name)
-            if not math.isfinite(v) or v <= 0 and name == "hertz_constant":
+            if not math.isfinite(v) or (name == "hertz_constant" and v <= 0):
                 raise ValueError(
                     f"the column's {name} = {v!r} is not finite: kappa, beta and length "
                     "are out of the range a float can represent"

@@ -13,7 +13,7 @@ steady state that a nonlinear run starts from.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg import LinAlgError, solve_banded
 
 from shakenv.column import Column
 
@@ -49,7 +49,8 @@ def linear_response(column: Column, omega, full: bool = False):
     -------
     complex or ndarray
         W_N (shape of ``omega``), or with ``full`` an array of shape ``omega.shape + (N+1,)``.
-        The displacement of bead k is Re(A0 W_k e^{i w t}).
+        The displacement of bead k is Re(A0 W_k e^{i w t}). Exactly at an undamped
+        eigenfrequency the system is singular and W_k = inf (R^{-1} = 0).
     """
     om = check_omega(omega)
     flat = np.atleast_1d(om).ravel()
@@ -68,7 +69,10 @@ def linear_response(column: Column, omega, full: bool = False):
         rhs[:] = 0.0
         rhs[0] = k[0]
         out[i, 0] = 1.0
-        out[i, 1:] = solve_banded((1, 1), ab, rhs, check_finite=False)
+        try:
+            out[i, 1:] = solve_banded((1, 1), ab, rhs, check_finite=False)
+        except LinAlgError:  # exactly at an undamped eigenfrequency: unbounded response
+            out[i, 1:] = complex(np.inf, 0.0)
     if full:
         return out.reshape(om.shape + (n + 1,))
     res = out[:, -1].reshape(om.shape)

@@ -66,12 +66,15 @@ class SimResult:
 
         Both are continuous through the threshold (the two branches meet at 0).
     margin_geometric, margin_force : float
-        Both margins (``margin`` is the one of ``criterion``).
+        Both margins (``margin`` is the one of ``criterion``). A run that ended early
+        (``stable`` False) before its judged window reports the margins, min_top_force and
+        separation time over the steps it took instead.
     min_top_force : float
         Min over the judged window of the unclamped top contact force (m/s²; 0 when open).
     response : complex or None
         A_N / A0: w_N projected on e^{i w t} over the whole periods of the judged window
-        (None when the amplitude is 0).
+        (None when the amplitude is 0, or when the run ended early, unstable, before it
+        completed that window).
     stable : bool
         The run stayed inside the integrator's stability region, the state stayed finite
         and no bead passed its neighbour.
@@ -152,6 +155,7 @@ class SimPlan:
     v0: np.ndarray
     rec_every: int
     user_dt: bool
+    max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS
 
 
 @lru_cache(maxsize=256)
@@ -229,10 +233,10 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
     start_used = start
     strain = 0.0
     if start == "linear" and amp > 0:
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"):  # inf at an undamped resonance: handled below
             wk = linear_response(column, drive.omega, full=True)
-        wr = amp * wk
-        strain_k = np.abs(wr[:-1] - wr[1:]) / column.static_compressions
+            wr = amp * wk
+            strain_k = np.abs(wr[:-1] - wr[1:]) / column.static_compressions
         if np.all(np.isfinite(wr)) and np.max(strain_k) < 20.0:
             w0 = wr.real.copy()
             v0 = (-drive.omega * wr.imag).copy()
@@ -301,7 +305,8 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                    steps_per_period=steps_per_period, n_steps=n_steps, judge_start=judge_start,
                    resp_start=resp_start, transient=transient_time, transient_residual=residual,
                    ramp_time=ramp_time, start=start_used, criterion=criterion, periods=periods,
-                   w0=w0, v0=v0, rec_every=rec_every, user_dt=user_dt)
+                   w0=w0, v0=v0, rec_every=rec_every, user_dt=user_dt,
+                   max_bead_steps=max_bead_steps)
 
 
 def _kernel_args(column: Column):
@@ -332,7 +337,8 @@ def _result(plan: SimPlan, diag: np.ndarray, wall: float, retries: int,
     sep_t = float(diag[K.D_SEP_TIME_GEOMETRIC if plan.criterion == "geometric"
                        else K.D_SEP_TIME_FORCE])
     amp = plan.drive.amplitude
-    response = complex(diag[K.D_RESPONSE_RE], diag[K.D_RESPONSE_IM]) if amp > 0 else None
+    measured = amp > 0 and int(diag[K.D_STEPS]) == plan.n_steps  # the window was reached
+    response = complex(diag[K.D_RESPONSE_RE], diag[K.D_RESPONSE_IM]) if measured else None
     t = w = v = e = None
     if rec is not None:
         n_rec, rt, rw, rv, re_ = rec
@@ -387,8 +393,11 @@ def _finish(plan: SimPlan, res: SimResult, rerun) -> SimResult:
     """Retry unstable auto runs at half the step; warn on unstable user-dt runs."""
     retries = 0
     while not res.stable and not plan.user_dt and retries < MAX_RETRIES:
+        finer = _halve(plan)
+        if finer.n_steps * plan.column.n_beads > plan.max_bead_steps:
+            break  # the retries respect the budget too
         retries += 1
-        plan = _halve(plan)
+        plan = finer
         res = rerun(plan, retries)
     if not res.stable:
         warnings.warn(f"simulation unstable: {res.status} (dt = {res.dt:.3g} s, method "
