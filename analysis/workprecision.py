@@ -77,7 +77,8 @@ def _response_points(col: Column, quick: bool, bar) -> list[WorkPoint]:
         for rt in rtols:
             if m in ("RK45", "DOP853") and rt < 1e-6:
                 continue  # explicit RK at this stiffness: minutes per point, no new information
-            (resp, _, nfev), wall = _best_of(lambda m=m, rt=rt: scipy_response(col, drive, m, rt), 1)
+            (resp, _, nfev), wall = _best_of(
+                lambda m=m, rt=rt: scipy_response(col, drive, m, rt), 1)
             pts.append(WorkPoint("response", f"scipy {m}", f"rtol={rt:g}",
                                  abs(ref / abs(resp) - 1), wall, nfev))
             bar.update(1)
