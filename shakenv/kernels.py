@@ -98,9 +98,10 @@ def elastic_state(w, xi_static, load, damp_static, two_r, elastic, damping, stif
     Returns the largest overlap fraction xi_k / (2 r).
     """
     n = xi_static.shape[0]
-    max_overlap = 0.0
+    max_xi = 0.0
     for k in range(n):
-        e = (w[k] - w[k + 1]) / xi_static[k]
+        inv_xi = 1.0 / xi_static[k]
+        e = (w[k] - w[k + 1]) * inv_xi
         if e <= -1.0:
             elastic[k] = -load[k]
             damping[k] = 0.0
@@ -109,11 +110,11 @@ def elastic_state(w, xi_static, load, damp_static, two_r, elastic, damping, stif
             s = math.sqrt(1.0 + e)
             elastic[k] = load[k] * e * (1.0 + (1.0 + e) / (s + 1.0))
             damping[k] = damp_static[k] * s
-            stiffness[k] = 1.5 * load[k] * s / xi_static[k]
-            ov = xi_static[k] * (1.0 + e) / two_r
-            if ov > max_overlap:
-                max_overlap = ov
-    return max_overlap
+            stiffness[k] = 1.5 * load[k] * s * inv_xi
+            xi = xi_static[k] * (1.0 + e)
+            if xi > max_xi:
+                max_xi = xi
+    return max_xi / two_r
 
 
 @njit(cache=True)
@@ -194,14 +195,16 @@ def _implicit_velocity(v, v_half, dt, load, elastic, damping, active, force, sub
     # the known table velocity moves to the right-hand side of row 1
     rhs[1] -= sub[1] * v[0]
     sub[1] = 0.0
-    # Thomas algorithm (symmetric positive definite and diagonally dominant: no pivoting)
+    # Thomas algorithm (symmetric positive definite and diagonally dominant: no pivoting);
+    # diag[] holds the inverted pivots, one division per row
+    diag[1] = 1.0 / diag[1]
     for j in range(2, n + 1):
-        m = sub[j] / diag[j - 1]
-        diag[j] -= m * sup[j - 1]
+        m = sub[j] * diag[j - 1]
+        diag[j] = 1.0 / (diag[j] - m * sup[j - 1])
         rhs[j] -= m * rhs[j - 1]
-    v[n] = rhs[n] / diag[n]
+    v[n] = rhs[n] * diag[n]
     for j in range(n - 1, 0, -1):
-        v[j] = (rhs[j] - sup[j] * v[j + 1]) / diag[j]
+        v[j] = (rhs[j] - sup[j] * v[j + 1]) * diag[j]
     # forces consistent with the solved velocities; report active-set violations
     changed = 0
     for k in range(n):
