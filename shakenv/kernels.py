@@ -274,11 +274,6 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
 
     margin_g = np.inf
     margin_f = np.inf
-    all_margin_g = 1.0  # the initial state is judged as static: refined by every step
-    all_margin_f = 1.0
-    all_min_top = load[n - 1]
-    all_sep_g = -1.0
-    all_sep_f = -1.0
     sep_g = -1.0
     sep_f = -1.0
     min_top = np.inf
@@ -355,8 +350,7 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
         if r > damp_ratio:
             damp_ratio = r
 
-        # judge separation of the top contact (over the whole run too: a run that ends
-        # before its judged window reports what it saw instead of +inf)
+        # judge separation of the top contact
         e_top = (w[n - 1] - w[n]) / xi_top
         mg = 1.0 + e_top
         if e_top <= -1.0:
@@ -366,27 +360,21 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
             s = math.sqrt(1.0 + e_top)
             f_un = load_top * (1.0 + e_top) * s + damping[n - 1] * (v[n - 1] - v[n])
             mf = f_un / load_top
-        if mg < all_margin_g:
-            all_margin_g = mg
-        if mf < all_margin_f:
-            all_margin_f = mf
-        if f_un < all_min_top:
-            all_min_top = f_un
-        if mg < 0.0 and all_sep_g < 0.0:
-            all_sep_g = t1
-        if mf < 0.0 and all_sep_f < 0.0:
-            all_sep_f = t1
-        if step + 1 >= judge_start:
-            if f_un < min_top:
-                min_top = f_un
-            if mg < margin_g:
-                margin_g = mg
-            if mf < margin_f:
-                margin_f = mf
-            if mg < 0.0 and sep_g < 0.0:
-                sep_g = t1
-            if mf < 0.0 and sep_f < 0.0:
-                sep_f = t1
+        if step + 1 == judge_start:
+            # the judged window starts: forget the transient. A run that ends before this
+            # step keeps the whole run's values instead of reporting +inf.
+            margin_g = margin_f = min_top = np.inf
+            sep_g = sep_f = -1.0
+        if f_un < min_top:
+            min_top = f_un
+        if mg < margin_g:
+            margin_g = mg
+        if mf < margin_f:
+            margin_f = mf
+        if mg < 0.0 and sep_g < 0.0:
+            sep_g = t1
+        if mf < 0.0 and sep_f < 0.0:
+            sep_f = t1
         if step + 1 >= resp_start:
             # rectangle rule over whole periods (spectrally accurate for periodic signals)
             ph = omega * t1
@@ -416,9 +404,6 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
             status = STATUS_PASSED
             break
 
-    if steps_done < judge_start:  # aborted (or no steps) before the judged window
-        margin_g, margin_f, min_top = all_margin_g, all_margin_f, all_min_top
-        sep_g, sep_f = all_sep_g, all_sep_f
     n_resp = n_steps - resp_start + 1
     scale = 2.0 / (amp * n_resp) if amp > 0.0 and n_resp > 0 else 0.0
     diag_out[D_MARGIN_GEOMETRIC] = margin_g
