@@ -183,7 +183,7 @@ def scaling(quick: bool = False, progress: bool = True) -> tuple[list[dict], dic
             row["radau_per_s"] = wall / d.period
         else:
             row["radau_per_s"] = math.nan
-        if n <= (100 if quick else 5000):
+        if n <= (100 if quick else 1000):  # ~10 runs of N x 0.6 s / dt each: minutes beyond
             r = critical_froude(col, OMEGA, max_gamma=5.0,
                                 sim_options={"max_bead_steps": 4 * budget})
             row["gamma_c_wall"] = r.wall_time
@@ -243,13 +243,14 @@ def write_report(out_dir: str | Path, quick: bool = False, progress: bool = True
     _plot(pa, "R^-1 at small amplitude, paper's scene, w0 = 120 rad/s",
           out / "work_precision_response.png")
     _plot(pb, "Gamma_c, paper's scene, w0 = 120 rad/s", out / "work_precision_gamma_c.png")
-    rows, fits = scaling(quick, progress)
     lines = [f"Machine: {machine_line()}", "",
              "(a) R^-1 at A0 = 1e-8 m; reference: discrete linear model (exact limit).", ""]
     lines += _table(pa)
     lines += ["", f"(b) Gamma_c, geometric criterion; reference {g_ref:.7f} (imex, dt = auto/8, "
               f"rtol 1e-7; distance to dt = auto/4: {g_conv:.1e}).", ""]
     lines += _table(pb)
+    (out / "work_precision.md").write_text("\n".join(lines) + "\n")  # kept if scaling is cut
+    rows, fits = scaling(quick, progress)
     lines += ["", "Scaling with N (wall seconds per simulated second, and per Gamma_c to 1e-3):",
               "", "| N | verlet | imex | scipy Radau (rtol 1e-4) | Gamma_c (s) | sims |",
               "|---:|---:|---:|---:|---:|---:|"]
