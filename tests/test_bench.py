@@ -1,0 +1,44 @@
+"""Smoke tests of the benchmark code (quick modes): the reports are produced and every
+error they print is a finite number. Timings are never asserted."""
+
+from __future__ import annotations
+
+import math
+import re
+
+from analysis.bench import bench_critical, bench_sim
+from analysis.workprecision import write_report
+
+
+def _table_rows(report: str) -> list[list[str]]:
+    return [[c.strip() for c in line.strip("|").split("|")]
+            for line in report.splitlines() if line.startswith("|") and "---" not in line]
+
+
+def test_work_precision_quick_report(tmp_path):
+    report = write_report(tmp_path, quick=True, progress=False)
+    for name in ("work_precision_response.png", "work_precision_gamma_c.png", "scaling.png",
+                 "work_precision.md"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    rows = [r for r in _table_rows(report) if len(r) == 5 and r[0] != "method"]
+    assert len(rows) >= 10
+    errors = [float(r[2]) for r in rows]
+    assert all(math.isfinite(e) and e >= 0 for e in errors)
+    # the cheap models are in both questions, and the simulator beats them on Gamma_c
+    gamma_rows = {r[0]: float(r[2]) for r in rows if r[0] in ("shakenv auto", "linear model")}
+    assert gamma_rows["shakenv auto"] < gamma_rows["linear model"]
+    fits = re.findall(r"p = (-?\d+\.\d+)", report)
+    assert fits and all(math.isfinite(float(p)) for p in fits)
+
+
+def test_bench_sim_and_critical_quick():
+    sim = bench_sim(quick=True, progress=False)
+    rows = [r for r in _table_rows(sim) if len(r) == 6 and r[0] != "method"]
+    assert {r[0] for r in rows} >= {"shakenv auto", "shakenv imex", "scipy Radau"}
+    for r in rows:
+        if r[2]:  # a method that reached the target prints its error, which met it
+            assert float(r[2]) <= 1e-3
+    crit = bench_critical(quick=True, progress=False)
+    rows = [r for r in _table_rows(crit) if len(r) == 7 and r[0] != "search"]
+    assert len(rows) == 5
+    assert all(math.isfinite(float(r[3])) for r in rows)
