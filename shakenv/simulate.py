@@ -64,7 +64,10 @@ class SimResult:
           xi_top / Xi_top (<= 0) while the contact is open. Zero when the top bead's
           acceleration first reaches -g.
 
-        Both are continuous through the threshold (the two branches meet at 0).
+        Both are continuous through the threshold (the two branches meet at 0). Far above
+        the threshold (beads flying, Gamma >~ 1) the column need not settle into a periodic
+        state within the transient (a bouncing column can be chaotic), so a deep negative
+        margin there is indicative only; ``separated`` is robust.
     margin_geometric, margin_force : float
         Both margins (``margin`` is the one of ``criterion``). A run that ended early
         (``stable`` False) before its judged window reports the margins, min_top_force and
@@ -243,9 +246,6 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
             strain = float(np.max(strain_k))
         else:  # at an undamped resonance, or far beyond the linear regime
             start_used = "rest"
-    if start_used == "rest" and amp > 0:
-        # the flying column lands with speeds ~ A0 omega; bound the strain it causes
-        strain = 0.0
     # Contacts stiffen like (1 + strain)^{1/2}; hard landings at large Gamma more so.
     gamma = drive.froude(column.gravity)
     stiffen = math.sqrt(1.0 + min(strain, 20.0)) * (1.0 + 0.5 * min(max(gamma - 1.0, 0.0), 10.0))
