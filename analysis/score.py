@@ -294,9 +294,9 @@ class SimulatedMinimum:
     theory_omega: float
     theory_gamma: float
     criterion: str
-    n_simulations: int
-    wall_time: float
-    key: str
+    n_simulations: int = field(compare=False)
+    wall_time: float = field(compare=False)
+    key: str = field(compare=True)
     cached: bool = field(default=False, compare=False)
 
 
