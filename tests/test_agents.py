@@ -1,0 +1,288 @@
+"""Agents: the baselines, the stable-baselines3 pipeline and the ``evaluate`` command.
+
+Oracles: the discrete linear model, whose threshold 1 / |W_N| is known exactly
+(``analysis.critical.linear_threshold``), for the baselines' answers (an env with
+model="linear" answers every trial without a simulation); the env itself for the records
+(every trial in a record is a step the env answered); the determinism of seeded runs.
+The stable-baselines3 smoke test trains a few hundred timesteps (no learning is
+expected of it), saves, resumes, loads and evaluates through ``agents.cli.main``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from agents.baselines import (
+    DriveSpace,
+    EpisodeRecord,
+    RandomAgent,
+    ScanAgent,
+    ScriptedAgent,
+    column_from_info,
+    make_baseline,
+    scan_allocation,
+)
+from analysis.critical import linear_threshold
+from shakenv import Column, ColumnDistribution
+from shakenv.env import BeadColumnEnv
+
+PAPER = Column.paper()
+
+
+def _linear_minimum(col: Column, omega_range=(5.0, 500.0), floor=0.05) -> float:
+    """min over w0 of the linear threshold on the env's range, floored (the oracle)."""
+    om = np.geomspace(*omega_range, 4001)
+    lt = linear_threshold(col, om)
+    i = int(np.argmin(lt))
+    lo, hi = om[max(i - 1, 0)], om[min(i + 1, om.size - 1)]
+    r = minimize_scalar(lambda x: linear_threshold(col, math.exp(x)),
+                        bounds=(math.log(lo), math.log(hi)), method="bounded",
+                        options={"xatol": 1e-9})
+    return max(min(float(r.fun), float(lt[i])), floor)
+
+
+@pytest.fixture(scope="module")
+def linear_env():
+    return BeadColumnEnv(model="linear", timing=False)
+
+
+@pytest.mark.parametrize("name", ["random", "scan", "scripted"])
+@pytest.mark.parametrize("col", [PAPER, ColumnDistribution().sample(np.random.default_rng(3))],
+                         ids=["paper", "drawn"])
+def test_baseline_episode_is_complete_and_consistent(linear_env, name, col):
+    agent = make_baseline(name)
+    rec = agent.run(linear_env, seed=1, column=col)
+    assert isinstance(rec, EpisodeRecord) and rec.agent == name and rec.column == col
+    assert rec.n_trials == len(rec.trials) <= rec.budget == 32
+    assert math.isfinite(rec.best_gamma) and rec.success
+    seps = [t for t in rec.trials if t.separated]
+    assert rec.best_gamma == min(t.gamma for t in seps)
+    assert rec.best_omega == next(t.omega for t in seps if t.gamma == rec.best_gamma)
+    # every verdict is the linear model's: separated iff Gamma >= 1 / |W_N|
+    for t in rec.trials:
+        assert t.separated == (t.gamma * (1 / linear_threshold(col, t.omega)) >= 1.0)
+    # the improvements are the trials that lowered the best
+    best, impr = math.inf, []
+    for i, t in enumerate(rec.trials, start=1):
+        if t.separated and t.gamma < best:
+            best, impr = t.gamma, [*impr, i]
+    assert list(rec.improvements) == impr
+    # the return telescopes: ln(Gmax / best) - c n_trials (trial_cost 0.01)
+    assert rec.episode_return == pytest.approx(math.log(3.0 / rec.best_gamma)
+                                               - 0.01 * rec.n_trials, abs=1e-9)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rec.best_gamma = 0.0  # type: ignore[misc]
+    json.dumps(rec.to_dict())
+
+
+def test_random_agent_uses_its_own_seeded_generator(linear_env):
+    a = RandomAgent().run(linear_env, seed=7, column=PAPER)
+    b = RandomAgent().run(linear_env, seed=7, column=PAPER)
+    c = RandomAgent().run(linear_env, seed=8, column=PAPER)
+    assert a.trials == b.trials and a.trials != c.trials
+    space = DriveSpace.of(linear_env)
+    expect = np.random.default_rng(7).uniform(-1, 1, (32, 2))
+    got = np.array([space.action(t.gamma, t.omega) for t in a.trials])
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)  # log/exp round trip
+
+
+def test_scan_is_a_bisection_per_frequency(linear_env):
+    assert scan_allocation(32) == (4, 8)
+    assert scan_allocation(8) == (2, 4)
+    assert scan_allocation(33) == (4, 8)  # one trial left for the best frequency
+    rec = ScanAgent().run(linear_env, seed=0, column=PAPER)
+    omegas = sorted({t.omega for t in rec.trials})
+    assert len(omegas) == 4 and rec.n_trials == 32
+    # the centres of four equal log-bins of 5..500 rad/s
+    np.testing.assert_allclose(omegas, 5.0 * 100.0 ** ((np.arange(4) + 0.5) / 4), rtol=1e-12)
+    for w in omegas:
+        ts = [t for t in rec.trials if t.omega == w]
+        lo = max([0.05] + [t.gamma for t in ts if not t.separated])
+        hi = min([3.0] + [t.gamma for t in ts if t.separated])
+        # eight halvings of log(3 / 0.05) and the bracket holds the exact threshold
+        assert math.log(hi / lo) == pytest.approx(math.log(60.0) / 2**8, rel=1e-9)
+        assert lo <= linear_threshold(PAPER, w) <= hi
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_scripted_finds_the_linear_minimum(linear_env, seed):
+    """With exact linear margins the theory-guided search must land on the optimum: within
+    1 % (its last bracket is 0.2 % wide, it aims 0.5 % above its estimate; the golden
+    search leaves ~0.5 % in w0, a second-order error in Gamma)."""
+    col = PAPER if seed == 0 else ColumnDistribution().sample(np.random.default_rng(seed))
+    rec = ScriptedAgent().run(linear_env, seed=0, column=col)
+    opt = _linear_minimum(col)
+    assert opt * (1 - 1e-9) <= rec.best_gamma <= 1.01 * opt
+
+
+def test_scripted_beats_random_and_scan_on_the_paper_column(linear_env):
+    best = {n: make_baseline(n).run(linear_env, seed=0, column=PAPER).best_gamma
+            for n in ("random", "scan", "scripted")}
+    assert best["scripted"] < best["scan"] and best["scripted"] < best["random"]
+
+
+def test_baseline_on_the_auto_model_small_column():
+    """One simulated episode (N = 12: each simulation takes milliseconds)."""
+    env = BeadColumnEnv(model="auto", column=Column.paper(12), budget=12,
+                        omega_range=(30.0, 500.0))
+    rec = ScriptedAgent().run(env, seed=0)
+    assert rec.n_trials <= 12 and math.isfinite(rec.best_gamma)
+    assert any(t.model == "nonlinear" for t in rec.trials)
+
+
+def test_make_baseline_rejects_unknown():
+    with pytest.raises(ValueError, match="unknown baseline"):
+        make_baseline("oracle")
+
+
+# --------------------------------------------------------------------------- SB3
+needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                               reason="stable-baselines3 (the rl extra) is not installed")
+
+
+@needs_sb3
+def test_hyperparams_are_typed_and_checked(tmp_path):
+    import torch
+
+    from agents.sb3_agents import load_hyperparams, parse_policy_kwargs
+
+    hp = load_hyperparams("ppo")
+    assert hp.policy == "MlpPolicy" and isinstance(hp.algo_kwargs["n_steps"], int)
+    assert isinstance(hp.algo_kwargs["learning_rate"], float) and hp.normalize == {
+        "gamma": hp.algo_kwargs["gamma"]}
+    assert hp.policy_kwargs["activation_fn"] is torch.nn.Tanh
+    sac = load_hyperparams("sac")
+    assert sac.normalize["norm_reward"] is False and sac.algo_kwargs["ent_coef"] == "auto"
+    assert isinstance(sac.n_timesteps, int)  # !!float 2e4 in the YAML
+    bad = tmp_path / "bad.yml"
+    bad.write_text("shakenv/BeadColumn-v0:\n  n_step: 64\n")
+    with pytest.raises(ValueError, match="n_step"):
+        load_hyperparams("ppo", bad)
+    bad.write_text("shakenv/BeadColumn-v0:\n  n_steps: 6.5\n")
+    with pytest.raises(ValueError, match="n_steps must be an integer"):
+        load_hyperparams("ppo", bad)
+    bad.write_text("shakenv/BeadColumn-v0:\n  learning_rate: lin_1e-3\n")
+    lr = load_hyperparams("ppo", bad).algo_kwargs["learning_rate"]
+    assert lr(1.0) == 1e-3 and lr(0.5) == 5e-4
+    with pytest.raises(ValueError, match="cannot read"):
+        parse_policy_kwargs("__import__('os').system('true')")
+    assert parse_policy_kwargs("dict(net_arch=[8, 8], log_std_init=-1)") == {
+        "net_arch": [8, 8], "log_std_init": -1}
+
+
+TINY_PPO = """shakenv/BeadColumn-v0:
+  n_timesteps: 256
+  policy: MlpPolicy
+  n_envs: 2
+  normalize: true
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 2
+  policy_kwargs: "dict(net_arch=[16, 16])"
+"""
+# the linear model answers without simulating; a short omega range, a small budget
+TINY_ENV = {"model": "linear", "budget": 8, "omega_range": [60.0, 300.0]}
+
+
+@needs_sb3
+def test_tiny_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path, capsys):
+    from agents.cli import main
+    from agents.sb3_agents import SB3Agent
+
+    hp = tmp_path / "ppo.yml"
+    hp.write_text(TINY_PPO)
+    out = tmp_path / "ppo"
+    common = ["train", "--algo", "ppo", "--hyperparams", str(hp), "--env-kwargs",
+              json.dumps(TINY_ENV), "--out", str(out), "--eval-freq", "128",
+              "--eval-columns", "1", "--checkpoint-freq", "128", "--no-progress",
+              "--seed", "3"]
+    assert main([*common, "--timesteps", "256"]) == 0
+    for f in ("model.zip", "vecnormalize.pkl", "train_config.json", "best/best_model.zip",
+              "best/vecnormalize.pkl", "checkpoints/rl_model_256_steps.zip",
+              "checkpoints/rl_model_vecnormalize_256_steps.pkl", "eval/evaluations.npz"):
+        assert (out / f).is_file(), f
+    cfg = json.loads((out / "train_config.json").read_text())
+    assert cfg["num_timesteps"] == 256 and cfg["env_kwargs"]["model"] == "linear"
+    assert cfg["validation_column_seed"] == 10_000
+    # resume: continues counting from the latest save (PPO collects 2 x 64 per rollout)
+    assert main([*common, "--timesteps", "384", "--resume"]) == 0
+    cfg = json.loads((out / "train_config.json").read_text())
+    assert cfg["num_timesteps"] == 384 and len(cfg["runs"]) == 2
+    assert cfg["runs"][1]["timesteps_from"] == 256 and cfg["runs"][1]["resumed_from"]
+    # the saved model is an agent; its observations go through the saved statistics
+    agent = SB3Agent(out)
+    env = BeadColumnEnv(**{**TINY_ENV, "omega_range": (60.0, 300.0)})
+    rec = agent.run(env, seed=0, column=PAPER)
+    assert rec.n_trials == 8 and rec.agent == "ppo"
+    obs, _ = env.reset(seed=0)
+    assert not np.allclose(agent.normalize(obs), obs)
+    with pytest.raises(ValueError, match="budget"):
+        agent.run(BeadColumnEnv(model="linear", budget=9, omega_range=(60.0, 300.0)))
+    # one command evaluates it (tiny simulated-minimum grid: two frequencies)
+    capsys.readouterr()
+    rc = main(["evaluate", "--agent", str(out), "random", "--episodes", "1",
+               "--columns", "paper", "--env-kwargs", json.dumps(TINY_ENV),
+               "--out", str(tmp_path / "eval"), "--cache-dir", str(tmp_path / "cache"),
+               "--grid-dense", "2", "--grid-coarse", "0", "--grid-second", "0",
+               "--no-refine", "--no-figure", "--no-progress"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "| ppo | paper | 1 |" in text and "| random | paper | 1 |" in text
+    assert (tmp_path / "eval" / "leaderboard.md").is_file()
+
+
+def test_evaluate_command_tiny(tmp_path, capsys):
+    """``shakenv evaluate``: scripted, the paper's column, one episode, budget 6, model
+    auto (near the threshold the simulator answers)."""
+    from agents.cli import main
+
+    rc = main(["evaluate", "--agent", "scripted", "--episodes", "1", "--columns", "paper",
+               "--budget", "6", "--env-kwargs", '{"model": "auto", "omega_range": [60, 300]}',
+               "--out", str(tmp_path / "ev"), "--cache-dir", str(tmp_path / "cache"),
+               "--grid-dense", "3", "--grid-coarse", "0", "--grid-second", "0",
+               "--no-refine", "--no-progress"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "| scripted | paper | 1 |" in text
+    for f in ("leaderboard.md", "episodes.json", "agents_trials.png"):
+        assert (tmp_path / "ev" / f).is_file()
+    data = json.loads((tmp_path / "ev" / "episodes.json").read_text())
+    ep = data["episodes"][0]
+    assert ep["n_trials"] <= 6 and ep["score"]["ratio_simulated"] > 0
+    assert list((tmp_path / "cache").glob("simulated_minimum_*.json"))
+
+
+def test_evaluate_rejects_unknown_agent(tmp_path, capsys):
+    from agents.cli import main
+
+    assert main(["evaluate", "--agent", str(tmp_path / "nope"), "--no-progress"]) == 2
+    assert "neither a baseline" in capsys.readouterr().err
+
+
+def test_held_out_columns_are_fixed_and_disjoint():
+    from agents.evaluate import TEST_COLUMN_SEED, held_out_columns
+    from agents.sb3_agents import VALIDATION_COLUMN_SEED, HeldOutColumns, validation_columns
+
+    test = held_out_columns(5)
+    assert test == held_out_columns(5, TEST_COLUMN_SEED)
+    val = validation_columns({"column_distribution": True}, 4)
+    assert VALIDATION_COLUMN_SEED != TEST_COLUMN_SEED and not set(test) & set(val)
+    env = HeldOutColumns(BeadColumnEnv(model="linear"), val[:2])
+    seen = [column_from_info(env.reset()[1]) for _ in range(3)]
+    assert seen == [val[0], val[1], val[0]]
+
+
+@pytest.mark.slow
+def test_demo_leaderboard(tmp_path):
+    from agents.leaderboard import demo_leaderboard
+
+    text = demo_leaderboard(tmp_path)
+    assert "| scripted | paper | 2 |" in text
+    assert (tmp_path / "agents" / "agents_trials.png").is_file()

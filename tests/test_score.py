@@ -1,0 +1,149 @@
+"""Scoring of agents' episodes (``analysis.score``).
+
+Oracles: hand-made trial lists whose answers are known exactly (the ratios are single
+divisions, so they are compared with ``==``; trials-to-5 % is an index), numpy's own
+percentiles for the summaries, and ``analysis.critical.critical_froude`` itself for the
+simulated minimum on a tiny grid (the minimum must be the smallest of its converged
+answers at the grid's frequencies, with the criterion asked for). The cache is checked by
+a round trip: the second call must read the file and return the same numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from analysis.critical import critical_froude
+from analysis.score import (
+    EpisodeScore,
+    MinimumGrid,
+    aggregate_scores,
+    cache_key,
+    median_trials,
+    minimum_grid_omegas,
+    score_episode,
+    simulated_minimum,
+    summarize,
+    trials_to_within,
+)
+from shakenv import Column
+
+# A synthetic episode: the known minimum is 0.30; 0.31 is the first separating trial
+# within 5 % (0.315), the held 0.30 and the separating 0.40 do not count.
+GAMMAS = [1.0, 0.5, 0.4, 0.31, 0.30, 0.305]
+SEPARATED = [True, False, True, True, False, True]
+
+
+def test_trials_to_within_is_the_first_qualifying_trial():
+    assert trials_to_within(GAMMAS, SEPARATED, 0.30) == 4
+    assert trials_to_within(GAMMAS, SEPARATED, 0.30, tol=0.02) == 6  # 0.305 <= 0.306
+    assert trials_to_within(GAMMAS, SEPARATED, 0.20) is None
+    assert trials_to_within([], [], 0.3) is None
+    with pytest.raises(ValueError, match="length"):
+        trials_to_within([0.3], [], 0.3)
+
+
+def test_score_episode_ratios_are_exact():
+    sc = score_episode(GAMMAS, SEPARATED, simulated_min=0.30, theory_min=0.25,
+                       gamma_floor=0.05, gamma_none=3.0)
+    assert sc.best_gamma == 0.305
+    assert sc.ratio_simulated == 0.305 / 0.30
+    assert sc.ratio_theory == 0.305 / 0.25
+    assert sc.trials_to_within == 4 and sc.success and sc.n_trials == 6
+
+
+def test_score_episode_floor_and_failure():
+    # a minimum below the env's floor: reaching the floor is optimal (ratio exactly 1)
+    sc = score_episode([0.2, 0.05], [True, True], simulated_min=0.02, theory_min=0.01,
+                       gamma_floor=0.05)
+    assert sc.ratio_simulated == 1.0 and sc.ratio_theory == 1.0 and sc.trials_to_within == 2
+    # nothing separated: charged Gmax, as the env's reward potential does
+    sc = score_episode([0.1, 0.2], [False, False], simulated_min=0.3, theory_min=0.25,
+                       gamma_none=3.0)
+    assert not sc.success and sc.best_gamma == 3.0 and sc.ratio_simulated == 3.0 / 0.3
+    assert sc.trials_to_within is None
+    with pytest.raises(ValueError, match="simulated_min"):
+        score_episode([0.1], [True], simulated_min=math.nan, theory_min=0.2)
+
+
+def test_summaries_and_median_trials():
+    s = summarize([4.0, 1.0, 3.0, 2.0])
+    assert (s.mean, s.median, s.q25, s.q75, s.n) == (2.5, 2.5, 1.75, 3.25, 4)
+    assert s.iqr == 1.5
+    x = np.random.default_rng(0).lognormal(size=17)
+    s = summarize(x)
+    assert s.median == np.median(x) and s.q25 == np.percentile(x, 25)
+    assert summarize([]).n == 0 and math.isnan(summarize([]).mean)
+    assert median_trials([3, None, 5]) == 5
+    assert median_trials([2, 4]) == 3
+    assert median_trials([2, None]) == math.inf  # half never got there: no finite median
+    assert median_trials([None, None, 2]) == math.inf
+    assert math.isnan(median_trials([]))
+
+
+def test_aggregate_scores():
+    scores = [EpisodeScore(0.3, True, 1.0, 1.2, 4, 32),
+              EpisodeScore(0.6, True, 2.0, 2.4, None, 32),
+              EpisodeScore(3.0, False, 10.0, 12.0, None, 16)]
+    agg = aggregate_scores(scores)
+    assert agg["episodes"] == 3
+    assert agg["ratio_simulated"].median == 2.0 and agg["ratio_theory"].mean == 15.6 / 3
+    assert agg["success_rate"] == 2 / 3 and agg["within_rate"] == 1 / 3
+    assert agg["median_trials_to_within"] == math.inf and agg["mean_trials"] == 80 / 3
+
+
+def test_minimum_grid_validation():
+    with pytest.raises(ValueError, match="span"):
+        MinimumGrid(span=1.0)
+    with pytest.raises(ValueError, match="n_dense"):
+        MinimumGrid(n_dense=-1)
+    with pytest.raises(ValueError, match="at least one"):
+        MinimumGrid(n_dense=0, n_coarse=0)
+    om = minimum_grid_omegas(Column.paper(), (5.0, 500.0), MinimumGrid())
+    assert np.all(np.diff(om) > 0) and om[0] == 5.0 and om[-1] == 500.0
+    # the dense window brackets the theory's minimum (119.7 rad/s)
+    assert np.sum((om > 80) & (om < 180)) >= 24
+
+
+# a column and grid small enough for a few milliseconds per simulation
+TINY = Column.paper(12)
+TINY_GRID = MinimumGrid(n_dense=3, n_second=0, n_coarse=0, span=1.2, rtol=1e-2, refine=False)
+RANGE = (30.0, 500.0)
+
+
+def test_simulated_minimum_is_the_critical_curve_minimum_and_caches(tmp_path):
+    m = simulated_minimum(TINY, omega_range=RANGE, criterion="force", grid=TINY_GRID,
+                          cache_dir=tmp_path, progress=False)
+    assert not m.cached and m.n_simulations > 0
+    om = minimum_grid_omegas(TINY, RANGE, TINY_GRID)
+    np.testing.assert_array_equal(m.omegas, om)
+    # oracle: critical_froude itself, with the same criterion and tolerance
+    direct = [critical_froude(TINY, float(w), criterion="force", rtol=1e-2, max_gamma=6.0)
+              for w in om]
+    np.testing.assert_allclose(m.gammas, [r.gamma for r in direct], rtol=0, atol=0)
+    assert m.gamma == min(r.gamma for r in direct if r.converged)
+    assert m.criterion == "force"
+    files = list(tmp_path.glob("simulated_minimum_*.json"))
+    assert len(files) == 1 and json.loads(files[0].read_text())["gamma"] == m.gamma
+    again = simulated_minimum(TINY, omega_range=RANGE, criterion="force", grid=TINY_GRID,
+                              cache_dir=tmp_path)
+    assert again.cached and again.n_simulations == 0
+    assert again == m  # every field but the cached flag and the count (compare=False)
+
+
+def test_cache_key_depends_on_what_the_minimum_depends_on():
+    k = cache_key(TINY, criterion="force", omega_range=RANGE, grid=TINY_GRID)
+    assert k == cache_key(Column.paper(12), criterion="force", omega_range=RANGE,
+                          grid=TINY_GRID)
+    others = [cache_key(TINY, criterion="geometric", omega_range=RANGE, grid=TINY_GRID),
+              cache_key(TINY.replace(beta=100.0), criterion="force", omega_range=RANGE,
+                        grid=TINY_GRID),
+              cache_key(TINY, criterion="force", omega_range=(5.0, 500.0), grid=TINY_GRID),
+              cache_key(TINY, criterion="force", omega_range=RANGE,
+                        grid=MinimumGrid(n_dense=4, n_second=0, n_coarse=0)),
+              cache_key(TINY, criterion="force", omega_range=RANGE, grid=TINY_GRID,
+                        sim_options={"periods": 8})]
+    assert len({k, *others}) == 6
