@@ -143,6 +143,8 @@ def test_make_baseline_rejects_unknown():
 
 
 # --------------------------------------------------------------------------- SB3
+# `make test` installs the rl extra, so these run in CI; the skip only serves a minimal
+# install (`pip install -e .[dev]`) where stable-baselines3 is absent by choice.
 needs_sb3 = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
                                reason="stable-baselines3 (the rl extra) is not installed")
 
