@@ -563,6 +563,11 @@ def omega_max_strong_damping(column: Column) -> float:
 
 
 # --------------------------------------------------------------------------- amplitudes
+def _g_over_w2(column: Column, w: np.ndarray) -> np.ndarray:
+    """g / w² in m, inf at w = 0 (its limit), without a division warning."""
+    return np.where(w == 0, np.inf, column.gravity / np.where(w == 0, 1.0, w * w))
+
+
 def critical_amplitude(column: Column, omega: ArrayLike) -> ArrayLike:
     """Critical drive amplitude of the theory, A0 = g R^{-1}(w) / w², in m.
 
@@ -579,10 +584,7 @@ def critical_amplitude(column: Column, omega: ArrayLike) -> ArrayLike:
         A0 in m; ``inf`` at w = 0 (the limit g / w²).
     """
     w, scalar = _omega_array(omega)
-    r = _rinv(_scene(column), w)
-    with np.errstate(divide="ignore"):
-        out = np.where(w == 0, np.inf, column.gravity * r / np.where(w == 0, 1.0, w * w))
-    return _wrap(out, scalar)
+    return _wrap(_g_over_w2(column, w) * _rinv(_scene(column), w), scalar)
 
 
 def critical_amplitude_small_omega(column: Column, omega: ArrayLike) -> ArrayLike:
@@ -607,8 +609,4 @@ def critical_amplitude_small_omega(column: Column, omega: ArrayLike) -> ArrayLik
     must carry the factor g (physics.md section 3).
     """
     w, scalar = _omega_array(omega)
-    with np.errstate(divide="ignore"):
-        out = np.where(w == 0, np.inf,
-                       column.gravity / np.where(w == 0, 1.0, w * w)
-                       - 0.4 * column.gravity * column.time_scale)
-    return _wrap(out, scalar)
+    return _wrap(_g_over_w2(column, w) - 0.4 * column.gravity * column.time_scale, scalar)
