@@ -1,0 +1,189 @@
+"""The periodic-orbit model as a ``Model``: force-criterion answers without time stepping.
+
+See ``shakenv.periodic`` for the method. The model answers the force criterion only: the
+geometric criterion (the top overlap opens) is not a property of the unclamped orbit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from shakenv.column import Column, check_positive
+from shakenv.drive import Drive
+from shakenv.models.base import Answer, Model, Threshold, check_criterion
+from shakenv.periodic import (
+    MAX_WORKSPACE,
+    default_harmonics,
+    lowest_supported_omega,
+    onset_orbit,
+    periodic_orbit,
+)
+
+__all__ = ["PeriodicModel"]
+
+#: Drives beyond the orbit's existence are decided by the onset at their frequency, solved
+#: to this tolerance (a verdict needs Gamma well above Gamma_c, not Gamma_c's last digits).
+CERTIFY_RTOL = 1e-3
+
+
+class PeriodicModel(Model):
+    """The steady periodic orbit of the column (``shakenv.periodic_orbit``).
+
+    Margin: the orbit's ``margin_force`` (min over the period of the unclamped top force
+    over g, on the trigonometric interpolant). Where no orbit with every contact closed
+    exists (beyond onset: the unclamped orbit loses a contact shortly after its top force
+    crosses zero), the onset Gamma_c at this frequency decides: a drive above it separates
+    (the margin decreases with the drive, the assumption every critical search makes), and
+    the margin is continued from the onset to first order, -|dm/d ln A0| ln(Gamma /
+    Gamma_c) (``margin_kind="extrapolated"``: continuous and with the orbit's slope at
+    Gamma_c, not an orbit property). An unstable orbit, a contact below the top that
+    unloads first, a drive within the onset's error, or no orbit found give
+    ``converged=False`` with the reason: ``auto`` then falls back on the time-domain
+    model.
+
+    Options
+    -------
+    rtol : float
+        Truncation tolerance of the margins (default 1e-6).
+    harmonics : int or "auto"
+    stability : bool
+        Check the Floquet multipliers (default True).
+    """
+
+    name = "periodic"
+    options = {"rtol": 1e-6, "harmonics": "auto", "stability": True}
+    criteria = ("force",)
+    relative_cost = 1e-2
+
+    def check_options(self, options):
+        check_positive("rtol", options["rtol"])
+        if not isinstance(options["stability"], bool):
+            raise ValueError(f"stability must be True or False, got {options['stability']!r}")
+        return options
+
+    def supports(self, column: Column, omega: float, criterion: str) -> str | None:
+        why = super().supports(column, omega, criterion)
+        if why:
+            return why + (" (the geometric onset is not a property of the unclamped orbit:"
+                          " use the time-domain model)")
+        if self.config["harmonics"] == "auto" and omega < lowest_supported_omega(column):
+            return (f"omega = {omega:.4g} rad/s is below the periodic model's range "
+                    f"(>= {lowest_supported_omega(column):.4g} rad/s for this column); use "
+                    "the time-domain model")
+        h = default_harmonics(column, omega) if self.config["harmonics"] == "auto" else \
+            int(self.config["harmonics"])
+        if column.n_beads * (2 * h + 1) ** 2 > MAX_WORKSPACE:
+            return (f"N = {column.n_beads} needs more than MAX_WORKSPACE = "
+                    f"{MAX_WORKSPACE:.3g} floats of Jacobian workspace; use the time-domain "
+                    "model")
+        return None
+
+    def _orbit(self, column: Column, drive: Drive):
+        c = self.config
+        return periodic_orbit(column, drive, rtol=c["rtol"], harmonics=c["harmonics"],
+                              stability=c["stability"])
+
+    def evaluate(self, column: Column, drive: Drive, criterion: str = "force") -> Answer:
+        self.require(column, drive.omega, criterion)
+        t0 = time.perf_counter()
+        if drive.amplitude == 0:
+            return Answer(model=self.name, criterion=criterion, separated=False, margin=1.0,
+                          response=None, error_bound=0.0, converged=True,
+                          message="the static column", wall_time=0.0)
+        orbit = self._orbit(column, drive)
+        if orbit.found:
+            return self._answer(orbit, criterion, t0)
+        # no closed-contact orbit at this drive: the onset at this frequency decides
+        onset = onset_orbit(column, drive.omega, rtol=CERTIFY_RTOL,
+                            harmonics=self.config["harmonics"], stability=False)
+        gamma = drive.froude(column.gravity)
+        wall = time.perf_counter() - t0
+        if not (onset.converged and math.isfinite(onset.gamma)):
+            return Answer(model=self.name, criterion=criterion, separated=True,
+                          margin=-math.inf, response=None, error_bound=math.inf,
+                          converged=False, wall_time=wall, detail=orbit,
+                          message=f"no closed-contact orbit at this drive ({orbit.message}) "
+                                  f"and no onset found ({onset.message})")
+        ratio = gamma / onset.gamma
+        decided = ratio > 1.0 + 10.0 * max(onset.error_bound, CERTIFY_RTOL)
+        margin = -onset.log_slope * math.log(ratio)
+        msg = (f"no closed-contact orbit at this drive; Gamma = {gamma:.4g} is {ratio:.3g} x "
+               f"the onset Gamma_c = {onset.gamma:.5g}: separated; margin continued from "
+               f"the onset, -|dm/dln A0| ln(Gamma / Gamma_c)") if decided else (
+            f"no closed-contact orbit at this drive, within the onset's error of "
+            f"Gamma_c = {onset.gamma:.5g}: not decided")
+        return Answer(model=self.name, criterion=criterion, separated=True,
+                      margin=float(margin), response=None, error_bound=math.inf,
+                      converged=bool(decided), message=msg, wall_time=wall,
+                      cost=float(onset.factorizations), detail=onset,
+                      margin_kind="extrapolated")
+
+    def _answer(self, orbit, criterion: str, t0: float) -> Answer:
+        ok = orbit.converged and orbit.stable is not False
+        msg = orbit.message
+        lower_contact = (not orbit.contacts_hold) and orbit.margin_force >= 0
+        if lower_contact:
+            ok = False
+            msg += ("; a contact below the top unloads first: the orbit is not the "
+                    "physical state and the top verdict is not decided")
+        return Answer(model=self.name, criterion=criterion,
+                      separated=bool(orbit.margin_force < 0.0), margin=orbit.margin_force,
+                      response=orbit.response, error_bound=orbit.truncation_error,
+                      converged=bool(ok), message=msg, wall_time=time.perf_counter() - t0,
+                      cost=float(orbit.newton_iterations), detail=orbit)
+
+    def threshold(self, column: Column, omega: float, criterion: str = "force",
+                  rtol: float = 1e-3) -> Threshold:
+        self.require(column, omega, criterion)
+        c = self.config
+        on = onset_orbit(column, omega, rtol=rtol, harmonics=c["harmonics"],
+                         stability=c["stability"])
+        amp = on.amplitude
+        return Threshold(gamma=on.gamma, amplitude=amp, bracket=(amp, amp),
+                         converged=on.converged, error_bound=on.error_bound,
+                         model=self.name, criterion=criterion, omega=omega,
+                         message=on.message, wall_time=on.wall_time, evaluations=1,
+                         cost=float(on.factorizations), detail=on)
+
+    def threshold_curve(self, column: Column, omegas, criterion: str, rtol: float,
+                        progress=None) -> list[Threshold | None]:
+        """Onsets by continuation in w0: the frequencies in increasing order, each onset
+        started from its neighbour's (orbit and Gamma) when the two lie within 25 % in
+        w0 (``onset_orbit(guess=...)``); unsupported frequencies give None."""
+        check_criterion(criterion)
+        om = [float(w) for w in omegas]
+        out: list[Threshold | None] = [None] * len(om)
+        prev = None
+        prev_w = None
+        for i in sorted(range(len(om)), key=lambda k: om[k]):
+            w = om[i]
+            if self.supports(column, w, criterion) is not None:
+                if progress is not None:
+                    progress.update(1)
+                continue
+            guess = prev if prev is not None and abs(math.log(w / prev_w)) < 0.25 else None
+            on = onset_orbit(column, w, rtol=rtol, harmonics=self.config["harmonics"],
+                             stability=self.config["stability"], guess=guess)
+            if math.isfinite(on.gamma):
+                prev, prev_w = on, w
+            out[i] = Threshold(gamma=on.gamma, amplitude=on.amplitude,
+                               bracket=(on.amplitude, on.amplitude), converged=on.converged,
+                               error_bound=on.error_bound, model=self.name,
+                               criterion=criterion, omega=w, message=on.message,
+                               wall_time=on.wall_time, evaluations=1,
+                               cost=float(on.factorizations), detail=on)
+            if progress is not None:
+                progress.update(1)
+        return out
+
+    def margin_bound(self, column, drive, criterion="force") -> float:
+        ok = criterion in self.criteria and self.supports(column, drive.omega,
+                                                          criterion) is None
+        return self.config["rtol"] if ok else math.inf
+
+    def error_bound(self, column, omega, criterion="force", rtol=1e-3) -> float:
+        # for the force criterion the orbit is the physics (while it holds and is stable):
+        # its only error is the truncation, which the model drives below rtol
+        check_criterion(criterion)
+        return rtol if self.supports(column, omega, criterion) is None else math.inf

@@ -1,0 +1,55 @@
+"""The time-domain model: the nonlinear simulator ``shakenv.simulate`` as a ``Model``.
+
+It integrates the full dynamics (clamped contacts, both criteria) through a transient and
+judges the steady periods; it is the reference the other models are measured against,
+and the most expensive. Its onset is found by the critical search on its margin
+(``analysis.critical``), so ``threshold`` returns None.
+"""
+
+from __future__ import annotations
+
+import time
+
+from shakenv.column import Column
+from shakenv.drive import Drive
+from shakenv.models.base import Answer, Model, check_criterion
+from shakenv.simulate import simulate
+
+__all__ = ["TimeDomainModel", "SIM_OPTIONS"]
+
+#: The options of ``shakenv.simulate`` a time-domain model may set (None: its default).
+SIM_OPTIONS = ("periods", "method", "dt", "start", "transient", "max_bead_steps")
+
+
+class TimeDomainModel(Model):
+    """``shakenv.simulate`` (model name "timedomain"; "nonlinear" is its older name).
+
+    Margin: ``SimResult.margin`` of the criterion; ``error_bound`` is the estimated
+    surviving fraction of the slowest transient; cost the simulated seconds. Options: those
+    of ``simulate`` (``SIM_OPTIONS``), checked by ``simulate`` itself on each run.
+    """
+
+    name = "timedomain"
+    options = {k: None for k in SIM_OPTIONS}
+    relative_cost = 1.0
+
+    def sim_options(self) -> dict:
+        """The options passed to ``simulate`` (those set)."""
+        return {k: v for k, v in self.config.items() if v is not None}
+
+    def evaluate(self, column: Column, drive: Drive, criterion: str = "force") -> Answer:
+        check_criterion(criterion)
+        t0 = time.perf_counter()
+        res = simulate(column, drive, criterion=criterion, **self.sim_options())
+        converged = bool(getattr(res, "converged", res.stable)) and res.stable
+        return Answer(model=self.name, criterion=criterion, separated=bool(res.separated),
+                      margin=float(res.margin), response=res.response,
+                      error_bound=float(res.transient_residual), converged=converged,
+                      message=res.status, wall_time=time.perf_counter() - t0,
+                      cost=float(res.n_steps * res.dt), detail=res)
+
+    def error_bound(self, column, omega, criterion="force", rtol=1e-3) -> float:
+        return 0.0  # the reference physics: the search on it meets rtol itself
+
+    def margin_bound(self, column, drive, criterion="force") -> float:
+        return 0.0
