@@ -21,6 +21,7 @@ from scipy.sparse import diags as sparse_diags
 
 from shakenv import Column, Drive, linear_response, simulate
 from shakenv import kernels as K
+from shakenv.models import Answer, Model
 from shakenv.simulate import stability_limits
 
 __all__ = ["scipy_run", "ScipyRun", "scipy_response", "bench_sim", "bench_critical", "machine_line",
@@ -130,6 +131,31 @@ def scipy_run(column: Column, drive: Drive, method: str, rtol: float, *,
     margin = float(np.min(1.0 + (w_below - w_top) / xi_top))
     resp = 2.0 / (drive.amplitude * m) * np.sum(w_top * np.exp(-1j * drive.omega * sol.t))
     return ScipyRun(complex(resp), margin, wall, int(sol.nfev), t_end)
+
+
+class ScipyModel(Model):
+    """scipy.integrate.solve_ivp on the same equations, as one more model (benchmarks).
+
+    Geometric criterion only (``scipy_run``'s margin min xi_top / Xi_top). Options:
+    ``method`` and ``rtol`` of solve_ivp, and the ``transient`` (s), ``periods`` and
+    ``samples_per_period`` of the run (set them from ``shakenv.simulate``'s plan to
+    compare like with like). Cost is the simulated time; ``detail`` the ``ScipyRun``.
+    """
+
+    name = "scipy"
+    options = {"method": "Radau", "rtol": 1e-4, "transient": 0.5, "periods": 4,
+               "samples_per_period": 512}
+    criteria = ("geometric",)
+
+    def evaluate(self, column: Column, drive: Drive, criterion: str = "geometric") -> Answer:
+        self.require(column, drive.omega, criterion)
+        c = self.config
+        r = scipy_run(column, drive, c["method"], c["rtol"], transient=c["transient"],
+                      periods=c["periods"], samples_per_period=c["samples_per_period"])
+        return Answer(model=self.name, criterion=criterion, separated=r.margin < 0,
+                      margin=r.margin, response=r.response, error_bound=math.inf,
+                      converged=True, message=f"solve_ivp {c['method']}",
+                      wall_time=r.wall_time, cost=r.simulated_time, detail=r)
 
 
 def scipy_response(column: Column, drive: Drive, method: str, rtol: float, *,

@@ -1,43 +1,46 @@
 """The critical drive: the smallest Froude number at which the top bead separates.
 
-``critical_froude`` answers one frequency with one of three models:
+``critical_froude(column, omega, model=...)`` takes any model of ``shakenv.models``
+(by name, class or instance) and asks it for its threshold: the closed forms and the
+periodic orbit solve their onsets directly; for the time-domain model (and any model
+without a direct threshold) this module searches the signed margin of
+``Model.evaluate`` over the amplitude: ``search="bisect"`` is the paper's procedure (an
+upper bound with separation, a lower bound without, halving until (A+ - A-) / A+ < rtol);
+``search="brent"`` (default) finds the root of the signed, continuous margin with scipy's
+brentq and then closes a sign-change bracket of the same relative width: same
+tolerance, far fewer runs. ``model="auto"`` (default) takes the cheapest model whose
+a-priori error bound meets rtol (``shakenv.models.auto``) and says which model answered.
 
-* ``"nonlinear"``: time integration (``shakenv.simulate``) inside a search on A0:
-  ``search="bisect"`` is the paper's procedure (an upper bound with separation, a lower
-  bound without, halving until (A+ - A-) / A+ < rtol); ``search="brent"`` (default) finds
-  the root of the signed, continuous separation margin with scipy's brentq and then
-  closes a sign-change bracket of the same relative width: same tolerance, far fewer runs.
-* ``"linear"``: the discrete linear model, no time integration: Gamma = 1 / |W_N|, the
-  drive at which the top bead's acceleration amplitude reaches g (``linear_threshold``).
-* ``"continuum"``: the paper's theory, Gamma = R^{-1}(w).
-
-``model="auto"`` answers with the cheapest model whose error bound meets ``rtol`` and says
-which model answered and with what bound (see ``model_error_bounds``).
+``critical_curve`` does this over many frequencies: by continuation in w0 for the
+periodic model (each onset warm-started from its neighbour), on a thread pool otherwise.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 from tqdm.auto import tqdm
 
-from shakenv import Column, Drive, linear_response, simulate
+from shakenv import Column, Drive
 from shakenv.column import check_positive
-from shakenv.continuum import inverse_response as continuum_inverse_response
 from shakenv.linear import check_omega
+from shakenv.models import MODELS, Model, get_model
+from shakenv.models.base import check_criterion
+from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
+from shakenv.models.bounds import linear_threshold, model_error_bounds
+from shakenv.models.timedomain import SIM_OPTIONS
 
 __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
-           "model_error_bounds", "MODELS", "SEARCHES"]
+           "model_error_bounds", "MODELS", "SEARCHES", "check_sim_options"]
 
-MODELS = ("nonlinear", "linear", "continuum", "auto")
 SEARCHES = ("brent", "bisect")
-_SIM_OPTIONS = {"periods", "method", "dt", "start", "transient", "max_bead_steps"}
 SECANT_OVERSHOOT = 0.02  # relative overshoot of the bracketing secant steps
 SECANT_MIN_STEP = 0.01  # smallest bracketing step, relative to the amplitude
 
@@ -56,7 +59,7 @@ class CriticalResult:
         (A-, A+) in m: no separation at A-, separation at A+ (nonlinear model); for the
         linear and continuum models both equal ``amplitude``.
     n_simulations : int
-        Time integrations run (0 for linear and continuum).
+        Time integrations run (0 for the closed forms and the periodic model).
     simulated_time : float
         Physical time integrated, summed over the runs (s).
     wall_time : float
@@ -64,7 +67,8 @@ class CriticalResult:
     converged : bool
         The bracket met rtol and every run was stable.
     model : str
-        The model that answered ("nonlinear", "linear" or "continuum").
+        The model that answered ("timedomain", "periodic", "linear", "continuum", or
+        the name of a user's model class).
     criterion : str
         "geometric" or "force".
     error_bound : float
@@ -76,7 +80,11 @@ class CriticalResult:
     omega : float
         Drive angular frequency (rad/s).
     message : str
-        How the search ended.
+        How the search ended (with ``auto``: which model answered and why).
+    n_evaluations : int
+        Model evaluations: time integrations of a search, or 1 for a direct threshold.
+    detail : object
+        The model's own threshold result (``shakenv.periodic.OnsetOrbit``) or None.
     """
 
     gamma: float
@@ -92,6 +100,8 @@ class CriticalResult:
     search: str
     omega: float
     message: str = ""
+    n_evaluations: int = 0
+    detail: Any = None
 
     @property
     def gamma_bracket(self) -> tuple[float, float]:
@@ -100,74 +110,13 @@ class CriticalResult:
         return (self.bracket[0] * f, self.bracket[1] * f)
 
 
-def linear_threshold(column: Column, omega):
-    """Critical Froude number of the discrete linear model: 1 / |W_N| (dimensionless).
-
-    The drive at which the top bead's acceleration amplitude reaches g, i.e. where the
-    top Hertz contact unloads. The linear model has only this threshold: linearised, the
-    top overlap would reach zero only at 1.5 times that drive, an artefact of linearising
-    xi^{3/2} about a point where it vanishes (in the nonlinear column the force and the
-    geometric criteria differ by ~1 %). Both criteria therefore share it; the geometric
-    one carries the larger error bound (``model_error_bounds``).
-    """
-    om = check_omega(omega, allow_zero=False)
-    val = 1.0 / np.abs(linear_response(column, om))
-    return float(val) if np.ndim(val) == 0 else val
-
-
-def _hertz_deviation(strain: np.ndarray) -> np.ndarray:
-    """max over |e| <= strain of |(1+e)^{3/2} - 1 - 3e/2| / (3 strain / 2): the relative
-    deviation of the Hertz force from its linearisation over the visited strain range.
-    The worst e is -strain (compression release is the most nonlinear; open contact: 0)."""
-    e = np.minimum(strain, 1.0)
-    lo = np.abs(np.maximum(1.0 - e, 0.0) ** 1.5 - 1.0 + 1.5 * e)
-    hi = np.abs((1.0 + strain) ** 1.5 - 1.0 - 1.5 * strain)
-    return np.maximum(lo, hi) / (1.5 * np.maximum(strain, 1e-300))
-
-
-def model_error_bounds(column: Column, omega: float, criterion: str = "geometric"
-                       ) -> dict[str, float]:
-    """Relative error bounds of the linear and continuum answers against the nonlinear onset.
-
-    Derivation (first order in the nonlinearity). At the linear threshold drive, contact k
-    oscillates with strain amplitude eps_k = A0 |W_k - W_{k+1}| / Xi_k. Over that range the
-    Hertz force deviates from its linearisation by at most delta = max_k
-    ``_hertz_deviation(eps_k)`` relative to the linear force swing, i.e. the column acts as
-    one whose stiffnesses are off by up to delta. A relative stiffness change delta moves
-    every frequency by delta/2, so it changes the threshold by at most
-    delta (1 + |d ln Gamma_lin / d ln w| / 2): the first term for the forces, the second
-    for the shifted response curve (the slope is large near a resonance).
-    The continuum answer adds its exact distance to the discrete linear model, and for
-    the geometric criterion the distance between the linear force and geometric thresholds.
-
-    Both bounds are estimates of the size of the neglected physics, not rigorous
-    inequalities; ``tests/test_critical.py`` checks them against simulated onsets.
-    """
-    g_lin = linear_threshold(column, omega)
-    amp = g_lin * column.gravity / omega**2
-    full = linear_response(column, omega, full=True)
-    strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
-    delta = float(np.max(_hertz_deviation(strain)))
-    h = 1e-4
-    slope = abs(math.log(linear_threshold(column, omega * (1 + h))
-                         / linear_threshold(column, omega * (1 - h)))) / (2 * h)
-    lin = delta * (1.0 + 0.5 * slope)
-    if criterion == "geometric":
-        # the top overlap must open, not only unload: the contact's strain swing goes
-        # from ~1/3 of Xi_top in the linearised picture to 1 (a full Hertz deviation)
-        lin += float(_hertz_deviation(np.array([1.0]))[0])
-    cont = continuum_inverse_response(column, omega)
-    cont_extra = abs(cont - g_lin) / g_lin
-    return {"linear": lin, "continuum": lin + cont_extra, "max_strain": float(np.max(strain)),
-            "hertz_deviation": delta, "log_slope": slope}
-
-
-def _check_options(sim_options: dict | None) -> dict:
+def check_sim_options(sim_options: dict | None) -> dict:
+    """The time-domain options of a search (keys of ``SIM_OPTIONS``); unknown keys raise."""
     opts = dict(sim_options or {})
-    unknown = set(opts) - _SIM_OPTIONS
+    unknown = set(opts) - set(SIM_OPTIONS)
     if unknown:
         raise ValueError(f"unknown simulation option(s) {sorted(unknown)}; allowed: "
-                         f"{sorted(_SIM_OPTIONS)}")
+                         f"{sorted(SIM_OPTIONS)}")
     return opts
 
 
@@ -230,92 +179,39 @@ def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float
         a = min(a + min(max(step, SECANT_MIN_STEP * a), a), amp_max)
 
 
-def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
-                    criterion: str = "geometric", model: str = "nonlinear",
-                    search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
-                    bracket: tuple[float, float] | None = None,
-                    sim_options: dict | None = None,
-                    margin_function: Callable[[float], tuple[float, float, bool]] | None = None
-                    ) -> CriticalResult:
-    """The critical Froude number Gamma_c at drive frequency ``omega``.
+def _model(model, model_options: dict | None, sim_options: dict | None) -> Model:
+    """The model of a search; ``sim_options`` configure its time-domain part."""
+    opts = dict(model_options or {})
+    sim = check_sim_options(sim_options)
+    if sim:
+        if isinstance(model, Model):
+            raise ValueError("sim_options cannot be combined with a model instance; "
+                             "configure the instance instead")
+        name = model if isinstance(model, str) else getattr(model, "name", "")
+        name = {"nonlinear": "timedomain"}.get(name, name)
+        if name == "timedomain":
+            opts = {**opts, **sim}
+        elif name == "auto":
+            per = dict(opts.get("model_options") or {})
+            per["timedomain"] = {**per.get("timedomain", {}), **sim}
+            opts["model_options"] = per
+        else:
+            raise ValueError(f"sim_options apply to the time-domain model, not to {model!r}")
+    return get_model(model, **opts)
 
-    Parameters
-    ----------
-    column : Column
-    omega : float
-        Drive angular frequency in rad/s (> 0).
-    rtol : float
-        Relative tolerance: the search stops once (A+ - A-) / A+ < rtol; for ``auto`` the
-        error bound a cheaper model must meet. In (0, 1).
-    criterion : {"geometric", "force"}
-        Separation criterion (see ``shakenv.simulate``).
-    model : {"nonlinear", "linear", "continuum", "auto"}
-    search : {"brent", "bisect"}
-        Search on the nonlinear model (ignored by the others).
-    progress : bool
-        Show a progress bar of the simulations.
-    max_gamma : float
-        Give up (converged=False) if no separation is found below this Froude number.
-    bracket : (float, float), optional
-        A starting bracket (Gamma-, Gamma+) instead of the secant bracketing from the
-        linear model's guess (the paper's procedure starts from a coarse bracket). Both
-        ends are simulated; if they do not bracket a separation the result says so.
-    sim_options : dict, optional
-        Passed to ``shakenv.simulate`` (periods, method, dt, start, transient,
-        max_bead_steps); unknown keys raise ValueError.
-    margin_function : callable, optional
-        ``amplitude (m) -> (margin, simulated time (s), stable)`` replacing
-        ``shakenv.simulate`` in the nonlinear search (the benchmarks search with scipy's
-        integrators through it). Its margin must follow ``SimResult.margin``'s convention.
 
-    Returns
-    -------
-    CriticalResult
-    """
-    if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
-    omega = check_positive("omega", omega, unit="rad/s")
-    rtol = check_positive("rtol", rtol)
-    if rtol >= 1:
-        raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
-    if criterion not in ("geometric", "force"):
-        raise ValueError(f"criterion must be 'geometric' or 'force', got {criterion!r}")
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
-    if search not in SEARCHES:
-        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
-    max_gamma = check_positive("max_gamma", max_gamma)
-    opts = _check_options(sim_options)
-    t0 = time.perf_counter()
+def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion: str,
+            search: str, progress: bool, max_gamma: float,
+            bracket: tuple[float, float] | None, t0: float) -> CriticalResult:
+    """Bracketing search on the margin of ``mdl.evaluate`` (models without a threshold)."""
     g = column.gravity
-
-    if model in ("auto", "linear", "continuum"):
-        bounds = model_error_bounds(column, omega, criterion)
-        chosen = model
-        if model == "auto":
-            chosen = next((m for m in ("continuum", "linear") if bounds[m] <= rtol),
-                          "nonlinear")
-        if chosen != "nonlinear":
-            gam = (continuum_inverse_response(column, omega) if chosen == "continuum"
-                   else linear_threshold(column, omega))
-            amp = gam * g / omega**2
-            why = "" if model != "auto" else (
-                f"auto: bound {bounds[chosen]:.2g} <= rtol {rtol:g}")
-            return CriticalResult(gamma=gam, amplitude=amp, bracket=(amp, amp),
-                                  n_simulations=0, simulated_time=0.0,
-                                  wall_time=time.perf_counter() - t0, converged=True,
-                                  model=chosen, criterion=criterion,
-                                  error_bound=bounds[chosen], search="none", omega=omega,
-                                  message=why or f"{chosen} model")
-
-    bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="sim", leave=False) if progress else None
+    bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="run", leave=False) if progress else None
     try:
-        if margin_function is None:
-            def margin_function(amp: float) -> tuple[float, float, bool]:
-                res = simulate(column, Drive(amp, omega), criterion=criterion, **opts)
-                return res.margin, res.n_steps * res.dt, res.stable
+        def run(amp: float) -> tuple[float, float, bool]:
+            ans = mdl.evaluate(column, Drive(amp, omega), criterion)
+            return ans.margin, ans.cost, ans.converged
 
-        cnt = _Counter(margin_function, omega, g, bar)
+        cnt = _Counter(run, omega, g, bar)
         guess = linear_threshold(column, omega) * g / omega**2
         amp_max = max_gamma * g / omega**2
         if bracket is not None:
@@ -332,10 +228,11 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
             return CriticalResult(
                 gamma=max_gamma, amplitude=amp_max,
                 bracket=cnt.bracket(), n_simulations=cnt.n, simulated_time=cnt.sim_time,
-                wall_time=time.perf_counter() - t0, converged=False, model="nonlinear",
+                wall_time=time.perf_counter() - t0, converged=False, model=mdl.name,
                 criterion=criterion, error_bound=math.inf, search=search, omega=omega,
                 message=f"no separation up to Gamma = max_gamma = {max_gamma:g}"
-                if bracket is None else f"the bracket {bracket!r} holds no sign change")
+                if bracket is None else f"the bracket {bracket!r} holds no sign change",
+                n_evaluations=cnt.n)
         lo, hi = br
         if search == "bisect":
             while (hi - lo) / hi >= rtol:
@@ -382,38 +279,149 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     width = (hi - lo) / hi
     converged = bool(width < rtol and cnt.all_stable)
     msg = "converged" if converged else (
-        "an unstable run" if not cnt.all_stable else f"bracket width {width:.2g} >= rtol")
+        "a run that did not converge" if not cnt.all_stable
+        else f"bracket width {width:.2g} >= rtol")
     return CriticalResult(gamma=root * omega**2 / g, amplitude=root, bracket=(lo, hi),
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
-                          model="nonlinear", criterion=criterion, error_bound=width,
-                          search=search, omega=omega, message=msg)
+                          model=mdl.name, criterion=criterion, error_bound=width,
+                          search=search, omega=omega, message=msg, n_evaluations=cnt.n)
+
+
+def _from_threshold(thr, t0: float) -> CriticalResult:
+    return CriticalResult(
+        gamma=thr.gamma, amplitude=thr.amplitude, bracket=thr.bracket, n_simulations=0,
+        simulated_time=0.0, wall_time=time.perf_counter() - t0, converged=thr.converged,
+        model=thr.model, criterion=thr.criterion, error_bound=thr.error_bound,
+        search="none", omega=thr.omega, message=thr.message,
+        n_evaluations=thr.evaluations, detail=thr.detail)
+
+
+def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
+                    criterion: str = "geometric", model: Any = "auto",
+                    search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
+                    bracket: tuple[float, float] | None = None,
+                    sim_options: dict | None = None,
+                    model_options: dict | None = None) -> CriticalResult:
+    """The critical Froude number Gamma_c at drive frequency ``omega``.
+
+    Parameters
+    ----------
+    column : Column
+    omega : float
+        Drive angular frequency in rad/s (> 0).
+    rtol : float
+        Relative tolerance of Gamma_c, in (0, 1): the bracket width of a search, the
+        truncation tolerance of the periodic model, and for ``auto`` the bound a cheaper
+        model must meet.
+    criterion : {"geometric", "force"}
+        Separation criterion (see ``shakenv.simulate``).
+    model : str, Model subclass or instance
+        A name of ``shakenv.models.MODELS`` ("continuum", "linear", "periodic",
+        "timedomain" (alias "nonlinear"), "auto", the default), or a model.
+    search : {"brent", "bisect"}
+        The search for models without a direct threshold (the time-domain model).
+    progress : bool
+        Show a progress bar of the search's model runs.
+    max_gamma : float
+        A search gives up (converged=False) if nothing separates below this Froude number.
+    bracket : (float, float), optional
+        A starting bracket (Gamma-, Gamma+) for the search instead of the secant bracketing
+        from the linear model's guess (the paper's procedure starts from a coarse bracket).
+        Both ends are run; if they do not bracket a separation the result says so.
+    sim_options : dict, optional
+        Options of the time-domain model (``shakenv.simulate``'s periods, method, dt,
+        start, transient, max_bead_steps), also when ``auto`` falls back on it; unknown
+        keys raise ValueError.
+    model_options : dict, optional
+        Options of the model itself (e.g. ``{"harmonics": 32}`` for "periodic").
+
+    Returns
+    -------
+    CriticalResult
+        ``model`` says which model answered.
+    """
+    if not isinstance(column, Column):
+        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    omega = check_positive("omega", omega, unit="rad/s")
+    rtol = check_positive("rtol", rtol)
+    if rtol >= 1:
+        raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
+    check_criterion(criterion)
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    max_gamma = check_positive("max_gamma", max_gamma)
+    mdl = _model(model, model_options, sim_options)
+    t0 = time.perf_counter()
+    cands = mdl.threshold_candidates(column, omega, criterion, rtol)
+    tried: list[str] = []
+    res = None
+    for cand in cands:
+        if cand.supports(column, omega, criterion) is not None and cand is not cands[-1]:
+            continue
+        cand.require(column, omega, criterion)
+        thr = cand.threshold(column, omega, criterion, rtol)
+        if thr is None:
+            res = _search(cand, column, omega, rtol=rtol, criterion=criterion, search=search,
+                          progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0)
+        else:
+            res = _from_threshold(thr, t0)
+        if res.converged:
+            break
+        tried.append(f"{cand.name}: {res.message}")
+    assert res is not None
+    if cands != [mdl]:  # a policy (auto) chose: say which model answered and why
+        failed = tried[:-1] if not res.converged else tried
+        why = (f"{mdl.name}: {res.model} answered (its a-priori bound "
+               f"{cand.error_bound(column, omega, criterion, rtol):.2g}, rtol {rtol:g})")
+        if failed:
+            why += "; not converged before it: " + "; ".join(failed)
+        res = replace(res, message=f"{why}; {res.message}")
+    return res
 
 
 def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | None = None,
                    progress: bool = True, **kw) -> list[CriticalResult]:
-    """``critical_froude`` over many frequencies, on all cores, with a progress bar.
+    """``critical_froude`` over many frequencies, with a progress bar.
 
-    The searches are independent; they run in a thread pool (the numba kernel releases the
-    GIL), ``workers`` threads (default: the number of cores). Keyword arguments go to
-    ``critical_froude``.
+    Where the model (or ``auto``'s choice) solves its thresholds directly and can continue
+    them (``Model.threshold_curve``: the periodic model), the frequencies are swept in
+    order, each onset warm-started from its neighbour; points that do not converge there
+    are redone by ``critical_froude``. Otherwise the searches are independent and run in a
+    thread pool (the numba kernel releases the GIL), ``workers`` threads (default: the
+    number of cores). Keyword arguments go to ``critical_froude``. Results are in the
+    order of ``omegas``.
     """
-    om = np.atleast_1d(check_omega(omegas, allow_zero=False))
-    if workers is None:
-        import os
-
-        workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                      else (os.cpu_count() or 1))
+    om = np.atleast_1d(check_omega(omegas, allow_zero=False)).astype(float)
     kw.pop("progress", None)
     out: list[CriticalResult | None] = [None] * om.size
+    mdl = _model(kw.get("model", "auto"), kw.get("model_options"), kw.get("sim_options"))
+    criterion = kw.get("criterion", "geometric")
+    rtol = kw.get("rtol", 1e-3)
+    check_criterion(criterion)
     bar = tqdm(total=om.size, desc="critical curve", unit="omega", disable=not progress)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futs = {pool.submit(critical_froude, column, float(w), **kw): i
-                for i, w in enumerate(om)}
-        from concurrent.futures import as_completed
+    curve = mdl.threshold_curve(column, om, criterion, rtol, progress=bar)
+    if curve is not None:
+        t_share = 0.0
+        for i, thr in enumerate(curve):
+            if thr is not None and thr.converged:
+                out[i] = _from_threshold(thr, time.perf_counter() - thr.wall_time)
+                t_share += thr.wall_time
+    todo = [i for i, r in enumerate(out) if r is None]
+    if todo:
+        if workers is None:
+            import os
 
-        for f in as_completed(futs):
-            out[futs[f]] = f.result()
-            bar.update(1)
+            workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                          else (os.cpu_count() or 1))
+        kw2 = {**kw, "model": mdl}
+        kw2.pop("model_options", None)
+        kw2.pop("sim_options", None)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futs = {pool.submit(critical_froude, column, float(om[i]), **kw2): i for i in todo}
+            for f in as_completed(futs):
+                out[futs[f]] = f.result()
+                if curve is None:
+                    bar.update(1)
     bar.close()
     return out  # type: ignore[return-value]

@@ -103,9 +103,10 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import shakenv
-from analysis.critical import MODELS, SEARCHES, _check_options, critical_froude
+from analysis.critical import SEARCHES, check_sim_options, critical_froude
 from shakenv import Column
 from shakenv.column import check_finite
+from shakenv.models import model_names
 
 try:
     import fcntl
@@ -267,8 +268,9 @@ class SweepSpec:
         if not 0 < rtol < 1:
             raise ValueError(f"sweep spec: rtol must lie in (0, 1), got {self.rtol!r}")
         object.__setattr__(self, "rtol", rtol)
-        if self.model not in MODELS:
-            raise ValueError(f"sweep spec: model must be one of {MODELS}, got {self.model!r}")
+        if self.model not in model_names():
+            raise ValueError(f"sweep spec: model must be one of {model_names()}, "
+                             f"got {self.model!r}")
         if self.search not in SEARCHES:
             raise ValueError(f"sweep spec: search must be one of {SEARCHES}, "
                              f"got {self.search!r}")
@@ -281,7 +283,7 @@ class SweepSpec:
         opts = (dict(self.sim_options) if isinstance(self.sim_options, Mapping)
                 else dict(tuple(kv) for kv in self.sim_options))
         try:
-            _check_options(opts)
+            check_sim_options(opts)
         except ValueError as exc:
             raise ValueError(f"sweep spec: sim_options: {exc}") from None
         for k, v in opts.items():
@@ -634,7 +636,8 @@ def _choose_executor(executor: str, scheduler: str | None, model: str) -> str:
         if scheduler is not None:
             raise ValueError("a scheduler address needs executor 'dask' or 'auto'")
         return "serial"
-    return "dask" if _have_dask() and model in ("nonlinear", "auto") else "serial"
+    cheap = model in ("linear", "continuum")
+    return "dask" if _have_dask() and not cheap else "serial"
 
 
 def _run_serial(todo: list[tuple[str, dict]]) -> Iterator[tuple[str, dict]]:
@@ -856,7 +859,7 @@ def add_cmd_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g.add_argument("--layout", choices=LAYOUTS,
                    help="grid: cartesian product (default); list: i-th values together")
     f = p.add_argument_group("search (the same for every point)")
-    f.add_argument("--model", choices=MODELS, help="default nonlinear")
+    f.add_argument("--model", choices=model_names(), help="default nonlinear")
     f.add_argument("--rtol", type=float, help="relative tolerance of Gamma_c (default 1e-3)")
     f.add_argument("--search", choices=SEARCHES, help="default brent")
     f.add_argument("--max-gamma", dest="max_gamma", type=float, help="default 20")

@@ -23,7 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.bench import SCIPY_METHODS, machine_line, scipy_response, scipy_run, shakenv_response
+from analysis.bench import (
+    SCIPY_METHODS,
+    ScipyModel,
+    machine_line,
+    scipy_response,
+    shakenv_response,
+)
 from analysis.critical import critical_froude, linear_threshold
 from shakenv import Column, Drive, linear_response
 from shakenv.continuum import inverse_response as continuum_inverse_response
@@ -119,12 +125,10 @@ def _gamma_points(col: Column, quick: bool, bar) -> tuple[list[WorkPoint], float
         for rt in rtols:
             if m in ("RK45", "DOP853") and rt < 1e-4:
                 continue  # each search would take minutes: stiff problem, explicit RK
-            def run(amp, m=m, rt=rt):
-                s = scipy_run(col, Drive(amp, OMEGA), m, rt, transient=plan.transient,
-                              periods=plan.periods, samples_per_period=plan.steps_per_period)
-                return s.margin, s.simulated_time, True
+            model = ScipyModel(method=m, rtol=rt, transient=plan.transient,
+                               periods=plan.periods, samples_per_period=plan.steps_per_period)
             try:
-                r = critical_froude(col, OMEGA, rtol=search_rtol, margin_function=run)
+                r = critical_froude(col, OMEGA, rtol=search_rtol, model=model)
                 pts.append(WorkPoint("gamma_c", f"scipy {m}", f"rtol={rt:g}",
                                      abs(r.gamma / ref - 1), r.wall_time, r.n_simulations))
             except RuntimeError:

@@ -24,8 +24,10 @@ PAPER = Column.paper()
 @pytest.mark.parametrize("criterion", ["geometric", "force"])
 def test_bisect_and_brent_agree_within_rtol(criterion):
     rtol = 1e-3
-    b = critical_froude(PAPER, 120.0, rtol=rtol, criterion=criterion, search="bisect")
-    r = critical_froude(PAPER, 120.0, rtol=rtol, criterion=criterion, search="brent")
+    b = critical_froude(PAPER, 120.0, rtol=rtol, criterion=criterion, search="bisect",
+                        model="timedomain")
+    r = critical_froude(PAPER, 120.0, rtol=rtol, criterion=criterion, search="brent",
+                        model="timedomain")
     assert b.converged and r.converged
     # both brackets contain the same threshold of the same model: they must overlap, and
     # each estimate lies within its own bracket of relative width < rtol
@@ -73,7 +75,7 @@ def test_linear_model_equals_inverse_linear_response(omega):
 
 @pytest.mark.parametrize("criterion", ["geometric", "force"])
 def test_drives_within_1e4_of_threshold_are_classified(criterion):
-    fine = critical_froude(PAPER, 120.0, rtol=1e-6, criterion=criterion)
+    fine = critical_froude(PAPER, 120.0, rtol=1e-6, criterion=criterion, model="timedomain")
     assert fine.converged
     a_c = math.sqrt(fine.bracket[0] * fine.bracket[1])
     # the threshold is known to 1e-6, so 1e-4 either side is unambiguous
@@ -97,7 +99,10 @@ def test_halving_dt_changes_gamma_c_by_less_than_rtol_over_3(omega):
 
 def test_auto_picks_simulator_near_resonance_and_bounds_hold():
     res = critical_froude(PAPER, 120.0, model="auto", rtol=1e-3)
-    assert res.model == "nonlinear" and res.error_bound < 1e-3
+    assert res.model == "timedomain" and res.error_bound < 1e-3
+    # the force criterion is the periodic model's: auto answers it without time stepping
+    force = critical_froude(PAPER, 120.0, model="auto", rtol=1e-3, criterion="force")
+    assert force.model == "periodic" and force.n_simulations == 0 and force.converged
     # a loose tolerance lets a cheap model answer, and the result says which and how well
     loose = critical_froude(PAPER, 20.0, model="auto", rtol=0.3, criterion="force")
     assert loose.model in ("linear", "continuum") and loose.error_bound <= 0.3

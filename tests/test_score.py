@@ -121,7 +121,8 @@ def test_simulated_minimum_is_the_critical_curve_minimum_and_caches(tmp_path):
     om = minimum_grid_omegas(TINY, RANGE, TINY_GRID)
     np.testing.assert_array_equal(m.omegas, om)
     # oracle: critical_froude itself, with the same criterion and tolerance
-    direct = [critical_froude(TINY, float(w), criterion="force", rtol=1e-2, max_gamma=6.0)
+    direct = [critical_froude(TINY, float(w), criterion="force", rtol=1e-2, max_gamma=6.0,
+                              model="nonlinear")
               for w in om]
     np.testing.assert_allclose(m.gammas, [r.gamma for r in direct], rtol=0, atol=0)
     assert m.gamma == min(r.gamma for r in direct if r.converged)

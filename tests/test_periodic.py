@@ -1,0 +1,273 @@
+"""The periodic-orbit model against its oracles.
+
+Oracles: the discrete linear model at small amplitude (exact there), the time-domain
+simulator's force-criterion onset (an independent method on the same equations), refined
+solutions of the collocation itself (more harmonics), the tangent dynamics integrated in
+the time domain (Floquet), and analytic identities of the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from analysis.critical import critical_froude
+from shakenv import Column, Drive, linear_response, simulate
+from shakenv import periodic_kernels as PK
+from shakenv.periodic import (
+    MAX_HARMONICS,
+    lowest_supported_omega,
+    onset_orbit,
+    periodic_orbit,
+)
+
+PAPER = Column.paper()
+
+
+# ------------------------------------------------------------------ kernel identities
+def test_spectral_derivative_is_exact_for_trigonometric_polynomials():
+    m = 11
+    d = PK.spectral_derivative(m)
+    tau = 2 * np.pi * np.arange(m) / m
+    f = np.sin(3 * tau) + 0.5 * np.cos(5 * tau) + 2.0
+    df = 3 * np.cos(3 * tau) - 2.5 * np.sin(5 * tau)
+    assert np.max(np.abs(d @ f - df)) < 1e-12  # degree 5 = H: exact up to rounding
+
+
+def test_interpolant_minimum_finds_the_minimum_between_samples():
+    m = 15
+    tau = 2 * np.pi * np.arange(m) / m
+    t0 = math.pi + 0.123  # the true minimum lies between samples
+    # f = -cos u - 0.2 cos 2u (u = tau - t0): minimum -1.2 at u = 0, maximum 0.8 at u = pi
+    f = -np.cos(tau - t0) - 0.2 * np.cos(2 * (tau - t0))
+    fmin, tmin = PK.interpolant_min(f)
+    # the value is exact to rounding; the location, from f' = 0 (rounding in f' ~ 1e-15
+    # over a curvature f'' = 1.8, and the stopping test), to better than 1e-8
+    assert abs(tmin - t0) < 1e-8
+    assert abs(fmin + 1.2) < 1e-12
+    assert fmin < f.min()
+
+
+def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():
+    from shakenv.periodic import _linear_guess, _Solver
+
+    col = Column.paper(8)
+    s = _Solver(col, 100.0, 13)
+    amp = 0.2 * col.gravity / 100.0**2
+    w = _linear_guess(col, 100.0, amp, 13)
+    w = w + 1e-3 * np.abs(w).max() * np.random.default_rng(1).standard_normal(w.shape)
+    assert s.state(w, amp) > 0
+    r0 = s.res.copy()
+    p = np.random.default_rng(2).standard_normal(w.shape) * 1e-3 * col.static_compressions[-1]
+    jp = np.empty_like(p)
+    PK.jvp(np.ascontiguousarray(p), s.a, s.b, s.dt_mat, s.l_mat, jp)
+    h = 1e-4
+    s.state(w + h * p, amp)
+    rp = s.res.copy()
+    s.state(w - h * p, amp)
+    rm = s.res.copy()
+    fd = (rp - rm) / (2 * h)
+    # central differences: error O(h²) relative to the residual's curvature
+    assert np.max(np.abs(fd - jp)) < 1e-6 * np.max(np.abs(jp))
+    s.state(w, amp)
+    s.solve2()
+    jx = np.empty_like(p)
+    PK.jvp(np.ascontiguousarray(s.sol[0]), s.a, s.b, s.dt_mat, s.l_mat, jx)
+    assert np.max(np.abs(jx - r0)) < 1e-9 * np.max(np.abs(r0))
+
+
+# ------------------------------------------------------------------ the orbit
+@pytest.mark.parametrize("omega", [30.0, 120.0, 300.0])
+@pytest.mark.parametrize("beta", [10.0, 127.0, 1000.0])
+def test_small_amplitude_response_equals_discrete_linear_model(omega, beta):
+    col = Column(beta=beta)
+    orbit = periodic_orbit(col, Drive(1e-12, omega), stability=False)
+    lin = linear_response(col, omega)
+    # the first nonlinear correction to the fundamental is O(strain²) ~ 1e-11 here
+    assert abs(orbit.response / lin - 1) < 1e-8
+    assert orbit.converged and orbit.contacts_hold
+    assert abs(orbit.margin_force - 1.0) < 1e-4  # nearly the static column
+
+
+def test_margin_and_response_agree_with_the_time_domain_run():
+    drive = Drive.from_froude(0.3, 120.0)
+    orbit = periodic_orbit(PAPER, drive)
+    sim = simulate(PAPER, drive, criterion="force")
+    # the simulator's second-order time step (dt ~ 1e-4 s) limits this to ~1e-5
+    assert abs(orbit.margin_force - sim.margin_force) < 2e-5
+    assert abs(orbit.response / sim.response - 1) < 1e-4
+    assert orbit.stable and orbit.floquet_max < 1.0
+
+
+def test_samples_are_consistent_with_the_margins():
+    orbit = periodic_orbit(PAPER, Drive.from_froude(0.25, 110.0), samples=True)
+    m = 2 * orbit.harmonics + 1
+    assert orbit.t.shape == (m,) and orbit.w.shape == (m, PAPER.n_beads + 1)
+    assert orbit.forces.shape == (m, PAPER.n_beads)
+    top = orbit.forces[:, -1] / PAPER.gravity
+    # the interpolant's minimum lies at or below the smallest sample, within a tolerance
+    # of the sampling resolution
+    assert orbit.margin_force <= top.min() + 1e-12
+    assert orbit.margin_force > top.min() - 0.01
+    assert np.allclose(orbit.w[:, 0], orbit.drive.amplitude * np.cos(
+        orbit.drive.omega * orbit.t))
+
+
+def test_truncation_error_falls_spectrally_and_the_estimate_covers_it():
+    ref = onset_orbit(PAPER, 120.0, harmonics=64, stability=False)
+    errs, ests, hs = [], [], [6, 8, 12, 16, 24]
+    for h in hs:
+        r = onset_orbit(PAPER, 120.0, harmonics=h, stability=False)
+        errs.append(abs(r.gamma / ref.gamma - 1))
+        ests.append(r.error_bound)
+    slope = np.polyfit(hs, np.log(errs), 1)[0]
+    assert slope < -0.25  # geometric decay: at least a factor e per 4 harmonics
+    # the tail estimate (without the calibration on coarser levels) stays within a
+    # factor 3 of the actual error here (tabulated against refined references in
+    # shakenv/periodic.py: up to ~25x below it at weak damping, hence the levels)
+    assert all(e <= 3 * est for e, est in zip(errs, ests, strict=True))
+
+
+def test_auto_harmonics_meet_rtol_against_a_refined_reference():
+    for omega in (50.0, 120.0, 200.0):
+        ref = onset_orbit(PAPER, omega, harmonics=96, stability=False)
+        for rtol in (1e-3, 1e-5):
+            r = onset_orbit(PAPER, omega, rtol=rtol, stability=False)
+            assert r.converged
+            assert abs(r.gamma / ref.gamma - 1) <= rtol
+            assert r.error_bound <= rtol
+
+
+# ------------------------------------------------------------------ onset
+# The time-domain reference runs with a transient of 12 e-folds of the slowest decay of
+# the damped linear column (weakly damped columns need seconds: the default transient of
+# the simulator was too short there, issue 13), at its default step; its search runs to
+# rtol 1e-4. Their difference must stay below 5e-4: the bracket (1e-4), the simulator's
+# O(dt²) error (~1e-5 here) and the transient residual (e^-12) with room to spare.
+GRID = [(2, 127.0, 100.0), (2, 1000.0, 50.0), (10, 127.0, 50.0), (10, 127.0, 120.0),
+        (10, 1000.0, 180.0), (10, 10.0, 120.0), (60, 127.0, 100.0), (60, 127.0, 180.0),
+        (60, 1000.0, 120.0)]
+
+
+def _slowest_decay(col: Column) -> float:
+    from scipy.linalg import eigh_tridiagonal
+
+    s = col.linear_stiffnesses
+    diag = s + np.append(s[1:], 0.0)
+    lam = eigh_tridiagonal(diag, -s[1:], eigvals_only=True) if col.n_beads > 1 else diag
+    c = 2 * col.beta / (3 * col.kappa)  # damping / stiffness ratio of every contact
+    rates = []
+    for l2 in lam:
+        disc = (c * l2) ** 2 - 4 * l2
+        rates.append(c * l2 / 2 if disc < 0 else (c * l2 - math.sqrt(disc)) / 2)
+    return min(rates)
+
+
+@pytest.mark.parametrize("n,beta,omega", GRID)
+def test_periodic_onset_matches_time_domain_force_onset(n, beta, omega):
+    col = Column(n_beads=n, beta=beta)
+    p = critical_froude(col, omega, criterion="force", model="periodic", rtol=1e-6)
+    assert p.converged, p.message
+    transient = 12.0 / _slowest_decay(col)
+    t = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-4,
+                        sim_options={"transient": transient})
+    assert abs(p.gamma / t.gamma - 1) < 5e-4, (p.gamma, t.gamma)
+
+
+def test_onset_orbit_has_zero_margin_and_bordered_newton_is_quadratic():
+    on = onset_orbit(PAPER, 120.0, rtol=1e-8, stability=False)
+    assert on.converged and abs(on.orbit.margin_force) < 1e-9
+    # just below and just above the onset the orbit holds and pulls
+    below = periodic_orbit(PAPER, Drive(on.amplitude * (1 - 1e-5), 120.0), stability=False)
+    above = periodic_orbit(PAPER, Drive(on.amplitude * (1 + 1e-5), 120.0), stability=False)
+    assert below.margin_force > 0 > above.margin_force
+    assert on.factorizations < 30
+
+
+def test_a_lower_contact_that_unloads_first_is_not_an_onset():
+    # two beads at 300 rad/s: the bottom contact unloads before the top one
+    col = Column(n_beads=2, beta=127.0)
+    on = onset_orbit(col, 300.0, stability=False)
+    assert not on.converged and not on.orbit.contacts_hold
+    assert "unloads before the top" in on.message
+    # auto then answers with the time-domain model
+    res = critical_froude(col, 300.0, criterion="force", rtol=1e-3)
+    assert res.model == "timedomain" and res.converged
+
+
+def test_continuation_in_omega_reproduces_independent_onsets():
+    from analysis.critical import critical_curve
+
+    om = [100.0, 110.0, 120.0, 130.0]
+    curve = critical_curve(PAPER, om, criterion="force", model="periodic", rtol=1e-7,
+                           progress=False)
+    for w, r in zip(om, curve, strict=True):
+        single = onset_orbit(PAPER, w, rtol=1e-7, stability=False)
+        assert r.converged and abs(r.gamma / single.gamma - 1) < 1e-7
+
+
+# ------------------------------------------------------------------ Floquet
+def test_floquet_multiplier_matches_the_decay_of_a_perturbed_orbit_in_time():
+    """Start the time-domain kernel on the orbit plus a small perturbation: the distance to
+    the orbit after k periods falls like floquet_max^k (the slowest mode dominates)."""
+    from shakenv import kernels as K
+
+    col = Column.paper(10)
+    drive = Drive.from_froude(0.2, 120.0)
+    orbit = periodic_orbit(col, drive, samples=True, rtol=1e-10)
+    assert orbit.stable
+    w0 = orbit.w[0].copy()
+    v0 = orbit.v[0].copy()
+    rng = np.random.default_rng(3)
+    pert = 1e-3 * col.static_compressions[-1] * rng.standard_normal(col.n_beads + 1)
+    pert[0] = 0.0
+    steps = 4000  # per period: the time step's error on the orbit (~1e-8) stays small
+    dt = drive.period / steps
+    xi = np.ascontiguousarray(col.static_compressions)
+    load = np.ascontiguousarray(col.static_loads)
+    damp = np.ascontiguousarray(col.linear_dampings)
+    diag = np.zeros(K.N_DIAG)
+    empty1, empty2 = np.empty(0), np.empty((0, 1))
+
+    def run(w, v, periods):
+        w, v = w.copy(), v.copy()
+        K.run_column(1, xi, load, damp, 2 * col.radius, drive.amplitude, drive.omega, 0.0,
+                     dt, periods * steps, 1, 1, w, v, 0, empty1, empty2, empty2, empty1, diag)
+        return w, v
+
+    dist = []
+    w, v = w0 + pert, v0.copy()
+    bw, bv = w0.copy(), v0.copy()  # the orbit in the simulator's own discretisation
+    for _ in range(7):
+        w, v = run(w, v, 1)
+        bw, bv = run(bw, bv, 1)
+        dist.append(np.linalg.norm(np.concatenate([w - bw, (v - bv) / drive.omega])))
+    rate = (dist[-1] / dist[0]) ** (1 / 6)
+    # the observed contraction per period against the largest multiplier: single-period
+    # ratios beat by ~+-7 % (the slowest mode is a complex pair, the next ones are not
+    # gone after one period), their geometric mean over 6 periods lies within 10 %
+    assert abs(rate / orbit.floquet_max - 1) < 0.10, (rate, orbit.floquet_max)
+
+
+# ------------------------------------------------------------------ refusals
+def test_bad_input_names_the_parameter():
+    with pytest.raises(ValueError, match="amplitude"):
+        periodic_orbit(PAPER, Drive(0.0, 100.0))
+    with pytest.raises(ValueError, match="omega"):
+        periodic_orbit(PAPER, Drive(1e-6, 0.5 * lowest_supported_omega(PAPER)))
+    with pytest.raises(ValueError, match="time-domain"):
+        onset_orbit(PAPER, 0.5 * lowest_supported_omega(PAPER))
+    with pytest.raises(ValueError, match="harmonics"):
+        periodic_orbit(PAPER, Drive(1e-6, 100.0), harmonics=MAX_HARMONICS + 1)
+    with pytest.raises(ValueError, match="harmonics"):
+        periodic_orbit(PAPER, Drive(1e-6, 100.0), harmonics="many")
+    with pytest.raises(ValueError, match="rtol"):
+        periodic_orbit(PAPER, Drive(1e-6, 100.0), rtol=0.0)
+    with pytest.raises(ValueError, match="omega"):
+        onset_orbit(PAPER, float("nan"))
+    with pytest.raises(ValueError, match="omega"):
+        onset_orbit(PAPER, -5.0)
+    with pytest.raises(ValueError, match="geometric"):
+        critical_froude(PAPER, 100.0, model="periodic", criterion="geometric")
