@@ -48,7 +48,7 @@ MAX_WORKSPACE = 2.5e8
 #: frequencies, where the column's stiffness spans many decades.)
 STEP_TOL = 1e-9
 NEWTON_MAXIT = 30
-MAX_CONTINUATION_STEPS = 40
+MAX_CONTINUATION_STEPS = 12
 HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
 
 

@@ -79,7 +79,7 @@ class LinearModel(_ClosedForm):
     """
 
     name = "linear"
-    relative_cost = 1e-4
+    typical_cost = 3e-5
 
     def _response(self, column: Column, omega: float) -> complex:
         with np.errstate(all="ignore"):
@@ -101,7 +101,7 @@ class ContinuumModel(_ClosedForm):
     """
 
     name = "continuum"
-    relative_cost = 1e-5
+    typical_cost = 1e-5
 
     def _response(self, column: Column, omega: float) -> complex:
         with np.errstate(all="ignore"):

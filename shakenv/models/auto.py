@@ -1,9 +1,12 @@
 """``auto``: the cheapest model whose error bound meets the tolerance, in one place.
 
 For a threshold (the critical drive at one frequency) the candidates are tried in order of
-cost, continuum < linear < periodic < time domain, each taken only if it supports the
-scene and its a-priori bound against the full nonlinear physics (``Model.error_bound``)
-meets rtol; the first converged answer wins, the time-domain model closes the list. For a
+their estimated cost on the scene (``Model.cost_estimate``: the closed forms cost
+microseconds, the periodic model ~N M³, the time-domain model its planned bead-steps, so
+that at low drive frequencies, where the orbit needs many harmonics while transients die
+within a period, the time domain comes first), each taken only if it supports the scene
+and its a-priori bound against the full nonlinear physics (``Model.error_bound``) meets
+rtol; the first converged answer wins, the time-domain model closes the list. For a
 single drive (the env) the same order with ``Model.margin_bound`` at that drive: the closed
 forms answer drives so small that the Hertz contacts stay linear to rtol, the periodic
 model answers the force criterion, the time-domain model whatever the others cannot
@@ -53,8 +56,13 @@ class AutoModel(Model):
         cands = [get_model(name, **per.get(name, {})) for name in options["models"]]
         if any(isinstance(c, AutoModel) for c in cands):
             raise ValueError("auto cannot be its own candidate")
-        self.candidates = sorted(cands, key=lambda m: m.relative_cost)
+        self.candidates = cands
         return options
+
+    def _by_cost(self, column: Column, omega: float, threshold: bool) -> list[Model]:
+        """The candidates in increasing order of their estimated cost on this scene."""
+        return sorted(self.candidates,
+                      key=lambda m: m.cost_estimate(column, omega, threshold))
 
     def supports(self, column: Column, omega: float, criterion: str) -> str | None:
         whys = [c.supports(column, omega, criterion) for c in self.candidates]
@@ -63,9 +71,10 @@ class AutoModel(Model):
     def threshold_candidates(self, column: Column, omega: float, criterion: str,
                              rtol: float) -> list[Model]:
         check_criterion(criterion)
-        out = [c for c in self.candidates if c.supports(column, omega, criterion) is None
-               and c.error_bound(column, omega, criterion, rtol) <= rtol]
-        return out or [self.candidates[-1]]
+        ordered = [c for c in self._by_cost(column, omega, True)
+                   if c.supports(column, omega, criterion) is None
+                   and c.error_bound(column, omega, criterion, rtol) <= rtol]
+        return ordered or self.candidates[-1:]
 
     def threshold_curve(self, column: Column, omegas, criterion: str, rtol: float,
                         progress=None):
@@ -94,11 +103,12 @@ class AutoModel(Model):
         rtol = self.config["rtol"]
         tried = []
         last = None
-        for c in self.candidates:
+        order = self._by_cost(column, drive.omega, False)
+        for c in order:
             if c.supports(column, drive.omega, criterion) is not None:
                 continue
             bound = c.margin_bound(column, drive, criterion)
-            if not bound <= rtol and c is not self.candidates[-1]:
+            if not bound <= rtol:
                 continue
             ans = c.evaluate(column, drive, criterion)
             last = ans

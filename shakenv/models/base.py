@@ -132,17 +132,17 @@ class Threshold:
 class Model:
     """Base class of the models (see the module docstring).
 
-    Subclasses set ``name``, ``options`` (allowed keyword options with their defaults),
-    ``criteria`` (the criteria they answer) and ``relative_cost`` (rough order of the cost
-    of one evaluation, used only to order ``auto``'s candidates), and implement
-    ``evaluate``; ``threshold`` returns None unless the model solves its onset directly
-    (the critical search then searches on ``evaluate``'s margin).
+    Subclasses set ``name``, ``options`` (allowed keyword options with their defaults) and
+    ``criteria`` (the criteria they answer), and implement ``evaluate``; ``threshold``
+    returns None unless the model solves its onset directly (the critical search then
+    searches on ``evaluate``'s margin); ``cost_estimate`` orders ``auto``'s candidates.
     """
 
     name: ClassVar[str] = ""
     options: ClassVar[dict[str, Any]] = {}
     criteria: ClassVar[tuple[str, ...]] = CRITERIA
-    relative_cost: ClassVar[float] = 1.0
+    #: rough seconds of one evaluation, when it does not depend on the scene
+    typical_cost: ClassVar[float] = 1.0
 
     def __init__(self, **options: Any) -> None:
         unknown = set(options) - set(self.options)
@@ -185,6 +185,11 @@ class Model:
                   rtol: float = 1e-3) -> Threshold | None:
         """The onset at omega solved directly, or None (search on ``evaluate``)."""
         return None
+
+    def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
+        """Rough seconds of one evaluation (or of a threshold, ``threshold=True``) on this
+        scene; only used to order ``auto``'s candidates."""
+        return self.typical_cost
 
     def error_bound(self, column: Column, omega: float, criterion: str = "force",
                     rtol: float = 1e-3) -> float:

@@ -9,8 +9,11 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
+
 from shakenv.column import Column, check_positive
 from shakenv.drive import Drive
+from shakenv.linear import linear_response
 from shakenv.models.base import Answer, Model, Threshold, check_criterion
 from shakenv.periodic import (
     MAX_WORKSPACE,
@@ -25,6 +28,10 @@ __all__ = ["PeriodicModel"]
 #: Drives beyond the orbit's existence are decided by the onset at their frequency, solved
 #: to this tolerance (a verdict needs Gamma well above Gamma_c, not Gamma_c's last digits).
 CERTIFY_RTOL = 1e-3
+#: Drives whose linear top-force swing Gamma |W_N| exceeds this skip the orbit solve: the
+#: unclamped orbit loses its top contact within a few per cent above onset, and onsets
+#: lie at 0.6..2.7 x the linear threshold on the default columns, so this only saves time
+FUTILE_SWING = 4.0
 
 
 class PeriodicModel(Model):
@@ -54,7 +61,10 @@ class PeriodicModel(Model):
     name = "periodic"
     options = {"rtol": 1e-6, "harmonics": "auto", "stability": True}
     criteria = ("force",)
-    relative_cost = 1e-2
+    #: measured throughput of the block elimination (flop/s) and eliminations per answer
+    #: (a few Newton steps on two levels of harmonics), for ``cost_estimate``
+    ELIMINATION_FLOPS = 5e9
+    ELIMINATIONS = 12
 
     def check_options(self, options):
         check_positive("rtol", options["rtol"])
@@ -79,6 +89,16 @@ class PeriodicModel(Model):
                     "model")
         return None
 
+    def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
+        """~ELIMINATIONS block eliminations of 4.7 N M³ flops, M from the first guess of
+        the harmonics and one level above it."""
+        if self.config["harmonics"] == "auto":
+            h = default_harmonics(column, max(omega, lowest_supported_omega(column)))
+        else:
+            h = int(self.config["harmonics"])
+        m = 2 * math.ceil(1.5 * h) + 1
+        return 1e-3 + self.ELIMINATIONS * 4.7 * column.n_beads * m**3 / self.ELIMINATION_FLOPS
+
     def _orbit(self, column: Column, drive: Drive):
         c = self.config
         return periodic_orbit(column, drive, rtol=c["rtol"], harmonics=c["harmonics"],
@@ -91,19 +111,28 @@ class PeriodicModel(Model):
             return Answer(model=self.name, criterion=criterion, separated=False, margin=1.0,
                           response=None, error_bound=0.0, converged=True,
                           message="the static column", wall_time=0.0)
-        orbit = self._orbit(column, drive)
-        if orbit.found:
-            return self._answer(orbit, criterion, t0)
+        # far above the linear model's threshold the unclamped orbit has lost a contact
+        # long since: go straight to the onset (this only saves a futile orbit solve)
+        with np.errstate(all="ignore"):
+            swing = drive.froude(column.gravity) * abs(complex(linear_response(
+                column, drive.omega)))
+        orbit = None
+        if not swing > FUTILE_SWING:
+            orbit = self._orbit(column, drive)
+            if orbit.found:
+                return self._answer(orbit, criterion, t0)
         # no closed-contact orbit at this drive: the onset at this frequency decides
         onset = onset_orbit(column, drive.omega, rtol=CERTIFY_RTOL,
                             harmonics=self.config["harmonics"], stability=False)
         gamma = drive.froude(column.gravity)
         wall = time.perf_counter() - t0
         if not (onset.converged and math.isfinite(onset.gamma)):
+            why = orbit.message if orbit is not None else (
+                f"linear swing {swing:.3g} > {FUTILE_SWING:g}")
             return Answer(model=self.name, criterion=criterion, separated=True,
                           margin=-math.inf, response=None, error_bound=math.inf,
-                          converged=False, wall_time=wall, detail=orbit,
-                          message=f"no closed-contact orbit at this drive ({orbit.message}) "
+                          converged=False, wall_time=wall, detail=onset,
+                          message=f"no closed-contact orbit at this drive ({why}) "
                                   f"and no onset found ({onset.message})")
         ratio = gamma / onset.gamma
         decided = ratio > 1.0 + 10.0 * max(onset.error_bound, CERTIFY_RTOL)

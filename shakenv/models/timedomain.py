@@ -8,7 +8,10 @@ and the most expensive. Its onset is found by the critical search on its margin
 
 from __future__ import annotations
 
+import math
 import time
+
+import numpy as np
 
 from shakenv.column import Column
 from shakenv.drive import Drive
@@ -31,7 +34,10 @@ class TimeDomainModel(Model):
 
     name = "timedomain"
     options = {k: None for k in SIM_OPTIONS}
-    relative_cost = 1.0
+    #: bead-steps per second of the kernels and runs per threshold search, for
+    #: ``cost_estimate``
+    BEAD_STEPS_PER_SECOND = 3e7
+    RUNS_PER_SEARCH = 9
 
     def sim_options(self) -> dict:
         """The options passed to ``simulate`` (those set)."""
@@ -47,6 +53,23 @@ class TimeDomainModel(Model):
                       error_bound=float(res.transient_residual), converged=converged,
                       message=res.status, wall_time=time.perf_counter() - t0,
                       cost=float(res.n_steps * res.dt), detail=res)
+
+    def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
+        """Bead-steps of the planned run at the linear model's threshold amplitude."""
+        from shakenv.models.bounds import linear_threshold
+        from shakenv.simulate import plan_simulation
+
+        try:
+            with np.errstate(all="ignore"):
+                gam = float(linear_threshold(column, omega))
+            if not (math.isfinite(gam) and gam > 0):
+                gam = 1.0
+            plan = plan_simulation(column, Drive(gam * column.gravity / omega**2, omega),
+                                   **self.sim_options())
+        except ValueError:
+            return math.inf
+        runs = self.RUNS_PER_SEARCH if threshold else 1
+        return runs * plan.n_steps * column.n_beads / self.BEAD_STEPS_PER_SECOND
 
     def error_bound(self, column, omega, criterion="force", rtol=1e-3) -> float:
         return 0.0  # the reference physics: the search on it meets rtol itself
