@@ -111,8 +111,10 @@ def add_cmd_bench(sub: argparse._SubParsersAction) -> None:
                        "time to 1e-3 in R^-1 against scipy's solve_ivp. critical: the "
                        "critical-drive searches and the paper's procedure. work-precision: "
                        "error against time for every method (PNG + markdown) and cost against "
-                       "N. env: environment steps per second.")
-    p.add_argument("which", choices=["sim", "critical", "work-precision", "env"])
+                       "N. env: environment steps per second. periodic: the periodic-orbit "
+                       "model's Gamma_c against the time-domain search, its critical curve, "
+                       "its cost against N and its work-precision.")
+    p.add_argument("which", choices=["sim", "critical", "work-precision", "env", "periodic"])
     p.add_argument("--quick", action="store_true",
                    help="a reduced run (CI smoke test of the benchmark code)")
     p.add_argument("--out", default="out/bench", help="folder for figures and tables "
@@ -136,6 +138,10 @@ def add_cmd_bench(sub: argparse._SubParsersAction) -> None:
             print(f"\nwrote {args.out}/work_precision_response.png, "
                   f"{args.out}/work_precision_gamma_c.png, {args.out}/scaling.png, "
                   f"{args.out}/work_precision.md")
+        elif args.which == "periodic":
+            from analysis.bench_periodic import bench_periodic
+
+            print(bench_periodic(quick=args.quick))
         else:
             from analysis.bench_env import bench_env
 

@@ -1137,3 +1137,211 @@ def _failed_onset(column, omega, why, iterations, factorizations, wall0) -> Onse
     return OnsetOrbit(gamma=nan, amplitude=nan, orbit=orbit, iterations=iterations,
                       factorizations=factorizations, converged=False, message=why,
                       wall_time=time.perf_counter() - wall0, error_bound=math.inf)
+
+
+# --------------------------------------------------------------------------- branches
+@dataclass(frozen=True)
+class OrbitBranch:
+    """A branch of periodic orbits traced by pseudo-arclength continuation.
+
+    Attributes
+    ----------
+    parameter : str
+        "amplitude" (w0 fixed, A0 varies) or "omega" (Gamma fixed, w0 varies).
+    column : Column
+    omega : ndarray
+        Drive frequency of each point, rad/s.
+    gamma : ndarray
+        Froude number of each point.
+    margin_force : ndarray
+        The orbit's top force margin at each point.
+    response : ndarray of complex
+        A_N / A0 of the fundamental.
+    truncation_error : ndarray
+        Tail estimate of the margins at each point (the harmonics are fixed on a branch).
+    folds : tuple of int
+        Indices after which the parameter turns back (a saddle-node fold: coexisting
+        orbits and hysteresis between the fold's two sides).
+    harmonics : int
+    message : str
+        Why the continuation stopped.
+    """
+
+    parameter: str
+    column: Column
+    omega: np.ndarray
+    gamma: np.ndarray
+    margin_force: np.ndarray
+    response: np.ndarray
+    truncation_error: np.ndarray
+    folds: tuple[int, ...]
+    harmonics: int
+    message: str
+
+    @property
+    def fold_values(self) -> list[float]:
+        """The parameter (Gamma or w0) at each fold."""
+        vals = self.gamma if self.parameter == "amplitude" else self.omega
+        return [float(0.5 * (vals[i] + vals[i + 1])) for i in self.folds]
+
+
+def _residual_at(column: Column, omega: float, amp: float, m: int, w: np.ndarray):
+    s = _Solver(column, omega, m)
+    if not s.state(w, amp) > 0:
+        return None
+    return s.res.copy()
+
+
+def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | None = None,
+                 start: float, stop: float, harmonics: int = 24, step: float = 0.02,
+                 max_points: int = 400, stop_at_onset: bool = True) -> OrbitBranch:
+    """Trace a branch of orbits in the drive amplitude (``omega`` given) or frequency
+    (``gamma`` given), from ``start`` to ``stop`` (Gamma or w0 in rad/s), by
+    pseudo-arclength continuation, and report its folds.
+
+    Unknowns (orbit W, p) with p = ln A0 or ln w0; each corrector step solves the bordered
+    system (collocation equations plus the arclength condition) by the bordering lemma on
+    one elimination of the Jacobian, so the branch is followed through folds, where the
+    orbit's Jacobian alone is singular and the parameter turns back. The step in arclength
+    (``step``, in units of ln p and of the relative orbit change) grows after easy steps
+    and halves after failed ones. ``stop_at_onset`` ends an amplitude branch once the top
+    force margin turns negative.
+    """
+    if (omega is None) == (gamma is None):
+        raise ValueError("give exactly one of omega= (continue in the amplitude) and "
+                         "gamma= (continue in the frequency)")
+    if not isinstance(column, Column):
+        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    start = check_positive("start", start)
+    stop = check_positive("stop", stop)
+    harmonics = _check_harmonics(harmonics)
+    if harmonics == "auto":
+        raise ValueError("orbit_branch needs a fixed number of harmonics, got 'auto'")
+    m = 2 * harmonics + 1
+    g = column.gravity
+    by_amp = omega is not None
+    if by_amp:
+        omega = check_positive("omega", omega, unit="rad/s")
+    else:
+        gamma = check_positive("gamma", gamma)
+    direction = 1.0 if stop > start else -1.0
+
+    def unpack(p: float) -> tuple[float, float]:
+        """(omega, amp) of the parameter value p."""
+        if by_amp:
+            return omega, math.exp(p) * g / omega**2
+        w = math.exp(p)
+        return w, gamma * g / w**2
+
+    solver_fixed = _Solver(column, omega, m) if by_amp else None
+
+    def solver_at(p: float) -> _Solver:
+        return solver_fixed if by_amp else _Solver(column, unpack(p)[0], m)
+
+    def solve_pair(s: _Solver, w: np.ndarray, p: float):
+        """(J^{-1} R, J^{-1} dR/dp) at (w, p), or None if a contact is open."""
+        wv, amp = unpack(p)
+        if not s.state(w, amp) > 0:
+            return None
+        if by_amp:  # dR/d ln A0 = A0 dR/dA0, analytic
+            rp = _amp_column(s) * amp
+        else:  # dR/d ln w0 at fixed Gamma, central differences
+            h = 1e-6
+            rpl = _residual_at(column, *unpack(p + h), m, w)
+            rmi = _residual_at(column, *unpack(p - h), m, w)
+            if rpl is None or rmi is None:
+                return None
+            rp = (rpl - rmi) / (2 * h)
+            s.state(w, amp)
+        s.rhs[0] = s.res
+        s.rhs[1] = rp
+        PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, s.rhs, s.x_store, s.y_store, False)
+        PK.back_substitute(s.x_store, s.y_store, s.sol)
+        return s.sol[0].copy(), s.sol[1].copy()
+
+    # the first orbit, by Newton (with continuation in amplitude from rest)
+    p0 = math.log(start)
+    w, _, _, why, _ = _continue(solver_at(p0), unpack(p0)[1], None)
+    if w is None:
+        raise ValueError(f"no orbit at the start of the branch: {why}")
+    scale = float(np.sqrt(np.mean(w * w))) or 1.0
+
+    def dot(u: np.ndarray, v: np.ndarray) -> float:  # W in units of the start's RMS
+        return float(np.sum(u * v)) / (scale * scale * u.size)
+
+    pair = solve_pair(solver_at(p0), w, p0)
+    t_w, t_p = -pair[1] * direction, direction  # J t_w + R_p t_p = 0
+    nrm = math.sqrt(dot(t_w, t_w) + t_p * t_p)
+    t_w, t_p = t_w / nrm, t_p / nrm
+    pts_p, pts_w = [p0], [w]
+    ds = step
+    folds: list[int] = []
+    message = f"max_points = {max_points} reached"
+    p_stop = math.log(stop)
+    while len(pts_p) < max_points:
+        p_prev, w_prev = pts_p[-1], pts_w[-1]
+        ok = False
+        for _ in range(8):  # predictor-corrector, halving ds on failure
+            p = p_prev + ds * t_p
+            w = np.ascontiguousarray(w_prev + ds * t_w)
+            for _it in range(10):
+                s = solver_at(p)
+                pair = solve_pair(s, w, p)
+                if pair is None:
+                    break
+                x1, x2 = pair
+                nres = dot(t_w, w - w_prev) + t_p * (p - p_prev) - ds
+                dp = (dot(t_w, x1) - nres) / (t_p - dot(t_w, x2))
+                dw = -x1 - x2 * dp
+                w = np.ascontiguousarray(w + dw)
+                p = p + dp
+                if max(math.sqrt(dot(dw, dw)), abs(dp)) < 1e-10:
+                    ok = solver_at(p).state(w, unpack(p)[1]) > 0
+                    break
+            if ok:
+                break
+            ds *= 0.5
+        if not ok:
+            message = "the corrector failed (a contact opens, or the step fell below 1/256)"
+            break
+        dw_sec = w - w_prev  # the new tangent from the secant: robust through folds
+        dp_sec = p - p_prev
+        nrm = math.sqrt(dot(dw_sec, dw_sec) + dp_sec * dp_sec)
+        new_tw, new_tp = dw_sec / nrm, dp_sec / nrm
+        if new_tp * t_p < 0:
+            folds.append(len(pts_p) - 1)
+        t_w, t_p = new_tw, new_tp
+        pts_p.append(p)
+        pts_w.append(w)
+        ds = min(ds * 1.3, 4 * step)
+        if stop_at_onset and by_amp:
+            s = solver_at(p)
+            s.state(w, unpack(p)[1])
+            if s.top_min()[0] < 0:
+                message = "the top force margin turned negative (onset)"
+                break
+        if (p - p_stop) * direction >= 0 and t_p * direction > 0:
+            message = f"reached {stop:g}"
+            break
+    om_arr, gam_arr, mf, resp, trunc = [], [], [], [], []
+    for p, w in zip(pts_p, pts_w, strict=True):
+        wv, amp = unpack(p)
+        s = _Solver(column, wv, m)
+        meas = _measure(_Solution(s, w, amp, 0, 0, "converged"))
+        om_arr.append(wv)
+        gam_arr.append(amp * wv**2 / g)
+        mf.append(meas["margin_force"])
+        resp.append(meas["response"])
+        trunc.append(meas["truncation_error"])
+    return OrbitBranch(parameter="amplitude" if by_amp else "omega", column=column,
+                       omega=np.array(om_arr), gamma=np.array(gam_arr),
+                       margin_force=np.array(mf), response=np.array(resp),
+                       truncation_error=np.array(trunc), folds=tuple(folds),
+                       harmonics=harmonics, message=message)
+
+
+def _amp_column(s: _Solver) -> np.ndarray:
+    """dR/dA0 (N, M): only bead 1's row, -G_0 cos(tau)."""
+    out = np.zeros((s.n, s.m))
+    out[0] = -(s.a[0] * s.cos_tau + s.b[0] * s.dcos)
+    return out

@@ -1,0 +1,129 @@
+"""``shakenv bench periodic``: the periodic-orbit model's speed against error.
+
+Tables (no timed asserts; every ratio against a baseline measured in the same process):
+
+1. Gamma_c (force criterion) on the paper's scene at w0 = 120 rad/s: the periodic model at
+   several rtol against the time-domain search (brent on ``shakenv.simulate``'s margin),
+   errors against a periodic reference at rtol 1e-10 that the time-domain search
+   confirms to its own accuracy.
+2. The critical curve at 200 frequencies over 5-400 rad/s by continuation in w0.
+3. Gamma_c against N (10 .. 10^4) at 120 rad/s, with the fitted exponent of cost ~ N^p.
+4. Work-precision of Gamma_c (force): the periodic model at fixed harmonics H, the
+   time-domain search at several time steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from analysis.bench import machine_line
+from analysis.critical import critical_curve, critical_froude
+from shakenv import Column, Drive
+from shakenv.periodic import onset_orbit
+from shakenv.simulate import plan_simulation, stability_limits
+
+__all__ = ["bench_periodic"]
+
+OMEGA = 120.0
+
+
+def _best(fn, repeat: int):
+    best = math.inf
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return out, best
+
+
+def _speed_table(col: Column, quick: bool) -> tuple[list[str], float]:
+    ref = onset_orbit(col, OMEGA, rtol=1e-10, stability=False).gamma
+    onset_orbit(col, OMEGA, rtol=1e-3)  # JIT warm-up
+    lines = ["| model | rtol | Gamma_c | error vs reference | wall time (ms) | ratio to the "
+             "time-domain search at rtol 1e-5 |", "|---|---:|---:|---:|---:|---:|"]
+    td, td_wall = _best(lambda: critical_froude(col, OMEGA, rtol=1e-5, criterion="force",
+                                                model="timedomain"), 1 if quick else 2)
+    rows = [("time-domain search (brent)", 1e-5, td.gamma, td_wall)]
+    for rtol in ((1e-3, 1e-5) if quick else (1e-3, 1e-5, 1e-8)):
+        for stab in (False, True):
+            r, wall = _best(lambda rtol=rtol, stab=stab: onset_orbit(
+                col, OMEGA, rtol=rtol, stability=stab), 3 if quick else 7)
+            name = "periodic (onset_orbit)" + (", with Floquet check" if stab else "")
+            rows.append((name, rtol, r.gamma, wall))
+    for name, rtol, gam, wall in rows:
+        lines.append(f"| {name} | {rtol:g} | {gam:.8f} | {abs(gam / ref - 1):.1e} | "
+                     f"{wall * 1e3:.1f} | {td_wall / wall:.1f}x |")
+    return lines, ref
+
+
+def _curve_table(col: Column, quick: bool) -> list[str]:
+    n = 40 if quick else 200
+    om = np.geomspace(5.0, 400.0, n)
+    t0 = time.perf_counter()
+    res = critical_curve(col, om, criterion="force", model="periodic", rtol=1e-4,
+                         progress=False)
+    wall = time.perf_counter() - t0
+    ok = sum(r.converged for r in res)
+    i = int(np.argmin([r.gamma if r.converged else np.inf for r in res]))
+    return [f"Critical curve (force criterion, periodic model, rtol 1e-4): {n} frequencies "
+            f"over 5-400 rad/s (log-spaced) in {wall:.2f} s by continuation in w0; "
+            f"{ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
+            f"{res[i].omega:.1f} rad/s."]
+
+
+def _scaling_table(quick: bool) -> list[str]:
+    ns = (10, 30, 100, 300) if quick else (10, 30, 100, 300, 1000, 3000, 10000)
+    lines = ["| N | Gamma_c | H | eliminations | wall time (s) |", "|---:|---:|---:|---:|---:|"]
+    walls = []
+    for n in tqdm(ns, desc="Gamma_c vs N", leave=False, disable=quick):
+        col = Column.paper(n)
+        onset_orbit(col, OMEGA, rtol=1e-4, stability=False) if n <= 100 else None
+        r, wall = _best(lambda col=col: onset_orbit(col, OMEGA, rtol=1e-4, stability=False),
+                        3 if n <= 300 else 1)
+        walls.append(wall)
+        lines.append(f"| {n} | {r.gamma:.6f} | {r.orbit.harmonics} | {r.factorizations} | "
+                     f"{wall:.4f} |")
+    big = np.array(ns) >= 30
+    p = float(np.polyfit(np.log(np.array(ns)[big]), np.log(np.array(walls)[big]), 1)[0])
+    lines += ["", f"Fitted exponent (wall ~ N^p, N >= 30): p = {p:.2f}"]
+    return lines
+
+
+def _work_precision(col: Column, ref: float, quick: bool) -> list[str]:
+    lines = ["| method | setting | relative error | wall time (s) | eliminations / runs |",
+             "|---|---|---:|---:|---:|"]
+    for h in ((6, 12, 24) if quick else (6, 8, 12, 16, 24, 32, 48)):
+        r, wall = _best(lambda h=h: onset_orbit(col, OMEGA, harmonics=h, stability=False), 3)
+        lines.append(f"| periodic | H = {h} | {abs(r.gamma / ref - 1):.1e} | {wall:.4f} | "
+                     f"{r.factorizations} |")
+    lim = stability_limits(col)["elastic"]
+    dt_auto = plan_simulation(col, Drive(1e-5, OMEGA)).dt
+    for f in ((1.0,) if quick else (1.0, 0.5, 0.25)):
+        dt = dt_auto * f
+        if dt > lim:
+            continue
+        r = critical_froude(col, OMEGA, rtol=1e-6, criterion="force", model="timedomain",
+                            sim_options={"dt": dt})
+        lines.append(f"| time-domain search | dt = {dt:.2e} s | {abs(r.gamma / ref - 1):.1e} | "
+                     f"{r.wall_time:.3f} | {r.n_simulations} |")
+    return lines
+
+
+def bench_periodic(quick: bool = False) -> str:
+    """All tables as markdown (``quick``: reduced sizes for the test suite)."""
+    col = Column.paper()
+    speed, ref = _speed_table(col, quick)
+    out = [f"Machine: {machine_line()}", "",
+           "(1) Gamma_c (force criterion), paper's scene, w0 = 120 rad/s. Reference: periodic "
+           f"model at rtol 1e-10, Gamma_c = {ref:.10f}.", ""] + speed
+    out += ["", "(2) " + _curve_table(col, quick)[0], "",
+            "(3) Gamma_c (force, rtol 1e-4, periodic) against N, w0 = 120 rad/s:", ""]
+    out += _scaling_table(quick)
+    out += ["", "(4) Work-precision of Gamma_c (force), paper's scene, w0 = 120 rad/s:", ""]
+    out += _work_precision(col, ref, quick)
+    return "\n".join(out)
