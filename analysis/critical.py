@@ -28,18 +28,28 @@ from scipy.optimize import brentq
 from tqdm.auto import tqdm
 
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv.column import check_positive
+from shakenv.column import ParameterTypeError, check_positive, show
 from shakenv.continuum import inverse_response as continuum_inverse_response
-from shakenv.linear import check_omega
+from shakenv.linear import check_omega, eigenfrequencies
 
 __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
            "model_error_bounds", "MODELS", "SEARCHES"]
 
 MODELS = ("nonlinear", "linear", "continuum", "auto")
 SEARCHES = ("brent", "bisect")
-_SIM_OPTIONS = {"periods", "method", "dt", "start", "transient", "max_bead_steps"}
+_SIM_OPTIONS = {"periods", "method", "dt", "start", "transient", "max_bead_steps",
+                "margin_tol"}
 SECANT_OVERSHOOT = 0.02  # relative overshoot of the bracketing secant steps
 SECANT_MIN_STEP = 0.01  # smallest bracketing step, relative to the amplitude
+# Above Gamma = 1 the table out-accelerates gravity, the column leaves it and the margin can
+# jump (a subcritical onset: +0.4 to -300 between Gamma 2.75 and 2.8 at N = 20,
+# beta = 3000, w0 = 100 rad/s) or come back above 0 (the same column holds again near
+# Gamma = 4.9): a secant extrapolation must not step over such a window, so bracketing
+# steps there grow the amplitude by at most this fraction.
+FLYING_STEP = 0.25
+#: The simulations of a search judge their margins to this fraction of rtol (the margin
+#: falls from 1 at A0 = 0 to 0 at onset, so a margin error e moves Gamma_c by ~e relative).
+MARGIN_TOL_PER_RTOL = 0.1
 
 
 @dataclass(frozen=True)
@@ -111,7 +121,8 @@ def linear_threshold(column: Column, omega):
     one carries the larger error bound (``model_error_bounds``).
     """
     om = check_omega(omega, allow_zero=False)
-    val = 1.0 / np.abs(linear_response(column, om))
+    with np.errstate(divide="ignore"):
+        val = 1.0 / np.abs(linear_response(column, om))
     return float(val) if np.ndim(val) == 0 else val
 
 
@@ -178,7 +189,9 @@ class _BracketClosed(Exception):
 class _Counter:
     """Evaluates the margin for one search and keeps the bookkeeping.
 
-    ``run(amplitude) -> (margin, simulated_time, stable)`` does one integration.
+    ``run(amplitude)`` does one integration and returns ``(margin, simulated_time,
+    stable)`` or ``(margin, simulated_time, stable, margin_error)`` (the estimated error
+    of the margin, 0 when the caller vouches for it).
     """
 
     def __init__(self, run, omega: float, gravity: float, bar):
@@ -187,16 +200,26 @@ class _Counter:
         self.sim_time = 0.0
         self.all_stable = True
         self.points: list[tuple[float, float]] = []  # (amplitude, margin)
+        self.errors: dict[float, float] = {0.0: 0.0}  # amplitude -> margin error
+        self.notes: dict[float, str] = {}  # amplitude -> why its run did not converge
 
     def margin(self, amp: float) -> float:
         for a, m in self.points:  # scipy re-evaluates the bracket ends: never twice
             if a == amp:
                 return m
-        m, sim_time, stable = self.run(amp)
+        out = self.run(amp)
+        m, sim_time, stable = out[0], out[1], out[2]
+        err = float(out[3]) if len(out) > 3 else 0.0
+        if len(out) > 4 and out[4]:
+            self.notes[amp] = str(out[4])
+        m = float(m)
+        if not math.isfinite(m):
+            raise ValueError(f"the margin function returned {m!r} at amplitude {amp!r} m")
         self.n += 1
-        self.sim_time += sim_time
+        self.sim_time += float(sim_time)
         self.all_stable &= bool(stable)
         self.points.append((amp, m))
+        self.errors[amp] = err if math.isfinite(err) else math.inf
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.gravity:.5g}")
@@ -208,16 +231,56 @@ class _Counter:
         hi = min((a for a, m in self.points if m < 0), default=math.nan)
         return lo, hi
 
+    def error_bound(self) -> tuple[float, float, str]:
+        """(relative error bound of the threshold, bracket width, what is uncertain).
 
-def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float, float] | None:
+        The bracket width (A+ - A-) / A+, plus, where an end's verdict is uncertain (its
+        margin error exceeds |margin|), how far that error moves the sign change:
+        error / (|secant slope| A+). Every run below the bracket must hold beyond doubt
+        (margin > its error): one that might separate means Gamma_c may lie lower.
+        """
+        lo, hi = self.bracket()
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            return math.inf, math.inf, "no bracket"
+        width = (hi - lo) / hi
+        ms = dict(self.points)
+        m_lo = ms.get(lo, 1.0)
+        m_hi = ms[hi]
+        e_lo = self.errors.get(lo, 0.0)
+        e_hi = self.errors.get(hi, 0.0)
+        slope = (m_lo - m_hi) / (hi - lo)
+        unsure = max(e_lo if e_lo >= m_lo else 0.0, e_hi if e_hi >= -m_hi else 0.0)
+        extra = unsure / (slope * hi) if unsure > 0 else 0.0
+        why = ""
+        if unsure > 0:
+            why = (f"the margin at a bracket end is uncertain (error {unsure:.2g}), which "
+                   f"widens the bound by {extra:.2g}")
+        doubtful = [a for a, m in self.points if a < lo and m <= self.errors.get(a, 0.0)]
+        if doubtful:
+            a = min(doubtful)
+            g = a * self.omega**2 / self.gravity
+            extra = math.inf
+            why = (f"the run at Gamma = {g:.5g}, below the bracket, holds only within its "
+                   f"margin error ({ms[a]:.3g} +- {self.errors[a]:.2g}"
+                   + (f"; {self.notes[a]}" if a in self.notes else "")
+                   + "), so the margin may not be monotone (a multistable, chaotic or "
+                   "undamped column) and Gamma_c may be lower")
+        return width + extra, width, why
+
+
+def _initial_bracket(cnt: _Counter, guess: float, amp_max: float,
+                     amp_flying: float = math.inf) -> tuple[float, float] | None:
     """A sign-change bracket of the margin, grown by secant steps from the linear guess.
 
     The margin is exactly 1 at A0 = 0 (the static column), a free first point, and close
     to linear in A0 below the threshold; each secant step overshoots by a little so that
-    the sign change is usually found by the second simulation.
+    the sign change is usually found by the second simulation. Beyond ``amp_flying``
+    (Gamma = 1) a step grows the amplitude by at most ``FLYING_STEP``.
     """
     a_prev, m_prev = 0.0, 1.0
     a = min(guess, amp_max)
+    if not a > 0.0:  # a zero (or non-finite) linear threshold: start from a small drive
+        a = min(1e-3 * amp_flying, amp_max)
     while True:
         m = cnt.margin(a)
         if m < 0:
@@ -227,7 +290,10 @@ def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float
         slope = (m - m_prev) / (a - a_prev)
         step = -m / slope * (1.0 + SECANT_OVERSHOOT) if slope < 0 else math.inf
         a_prev, m_prev = a, m
-        a = min(a + min(max(step, SECANT_MIN_STEP * a), a), amp_max)
+        nxt = a + min(max(step, SECANT_MIN_STEP * a), a)
+        if nxt > amp_flying:
+            nxt = min(nxt, max(amp_flying, (1.0 + FLYING_STEP) * a))
+        a = min(nxt, amp_max)
 
 
 def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
@@ -235,7 +301,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                     search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
                     bracket: tuple[float, float] | None = None,
                     sim_options: dict | None = None,
-                    margin_function: Callable[[float], tuple[float, float, bool]] | None = None
+                    margin_function: Callable[[float], tuple] | None = None
                     ) -> CriticalResult:
     """The critical Froude number Gamma_c at drive frequency ``omega``.
 
@@ -245,8 +311,9 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     omega : float
         Drive angular frequency in rad/s (> 0).
     rtol : float
-        Relative tolerance: the search stops once (A+ - A-) / A+ < rtol; for ``auto`` the
-        error bound a cheaper model must meet. In (0, 1).
+        Relative tolerance: the search stops once its error bound (the bracket's relative
+        width (A+ - A-) / A+, widened where a bracket end's margin is uncertain) is below
+        rtol; for ``auto`` the error bound a cheaper model must meet. In (0, 1).
     criterion : {"geometric", "force"}
         Separation criterion (see ``shakenv.simulate``).
     model : {"nonlinear", "linear", "continuum", "auto"}
@@ -262,18 +329,30 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         ends are simulated; if they do not bracket a separation the result says so.
     sim_options : dict, optional
         Passed to ``shakenv.simulate`` (periods, method, dt, start, transient,
-        max_bead_steps); unknown keys raise ValueError.
+        max_bead_steps, margin_tol; default margin_tol ``MARGIN_TOL_PER_RTOL`` rtol);
+        unknown keys raise ValueError.
     margin_function : callable, optional
-        ``amplitude (m) -> (margin, simulated time (s), stable)`` replacing
+        ``amplitude (m) -> (margin, simulated time (s), stable[, margin error])`` replacing
         ``shakenv.simulate`` in the nonlinear search (the benchmarks search with scipy's
-        integrators through it). Its margin must follow ``SimResult.margin``'s convention.
+        integrators through it). Its margin must follow ``SimResult.margin``'s convention;
+        without a margin error the caller vouches for its margins (error 0).
 
     Returns
     -------
     CriticalResult
+        ``converged`` is True only if the error bound is below rtol, every run was stable,
+        the runs at the bracket ends judged their margins well enough for it (their
+        ``SimResult.margin_error``) and every run below the bracket holds beyond its margin
+        error; ``message`` says which condition failed. For ``model="linear"`` or
+        ``"continuum"`` it is True when the derived bound against the nonlinear onset
+        (``model_error_bounds``) is below rtol. A search in a multistable or chaotic regime
+        (beads flying, Gamma >~ 1) finds a sign change of the margin; where runs below it
+        do not converge it says so, but it cannot rule out separating windows it never
+        probed.
     """
     if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     omega = check_positive("omega", omega, unit="rad/s")
     rtol = check_positive("rtol", rtol)
     if rtol >= 1:
@@ -286,8 +365,13 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
     max_gamma = check_positive("max_gamma", max_gamma)
     opts = _check_options(sim_options)
+    opts.setdefault("margin_tol", MARGIN_TOL_PER_RTOL * rtol)
     t0 = time.perf_counter()
     g = column.gravity
+    amp_of = g / omega**2  # A0 per unit Gamma, m
+    if not (math.isfinite(amp_of) and amp_of > 0.0):
+        raise ValueError(f"omega = {omega!r} rad/s: g / omega² = {amp_of!r} m is not a "
+                         "representable amplitude scale")
 
     if model in ("auto", "linear", "continuum"):
         bounds = model_error_bounds(column, omega, criterion)
@@ -298,36 +382,49 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         if chosen != "nonlinear":
             gam = (continuum_inverse_response(column, omega) if chosen == "continuum"
                    else linear_threshold(column, omega))
-            amp = gam * g / omega**2
-            why = "" if model != "auto" else (
-                f"auto: bound {bounds[chosen]:.2g} <= rtol {rtol:g}")
+            amp = gam * amp_of
+            bound = bounds[chosen]
+            ok = bool(bound <= rtol and gam <= max_gamma and math.isfinite(amp))
+            if model == "auto":
+                why = f"auto: {chosen} model, bound {bound:.2g} <= rtol {rtol:g}"
+            elif ok:
+                why = f"{chosen} model: bound {bound:.2g} <= rtol {rtol:g}"
+            elif gam > max_gamma:
+                why = (f"{chosen} model: Gamma = {gam:.3g} exceeds max_gamma = {max_gamma:g}; "
+                       f"not an estimate of the onset (bound {bound:.2g})")
+            else:
+                why = (f"{chosen} model: its bound against the nonlinear onset, {bound:.2g}, "
+                       f"exceeds rtol {rtol:g}")
             return CriticalResult(gamma=gam, amplitude=amp, bracket=(amp, amp),
                                   n_simulations=0, simulated_time=0.0,
-                                  wall_time=time.perf_counter() - t0, converged=True,
+                                  wall_time=time.perf_counter() - t0, converged=ok,
                                   model=chosen, criterion=criterion,
-                                  error_bound=bounds[chosen], search="none", omega=omega,
-                                  message=why or f"{chosen} model")
+                                  error_bound=bound, search="none", omega=omega,
+                                  message=why)
 
     bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="sim", leave=False) if progress else None
     try:
         if margin_function is None:
-            def margin_function(amp: float) -> tuple[float, float, bool]:
+            def margin_function(amp: float) -> tuple:
                 res = simulate(column, Drive(amp, omega), criterion=criterion, **opts)
-                return res.margin, res.n_steps * res.dt, res.stable
+                note = "" if res.converged else res.convergence
+                return (res.margin, res.n_steps * res.dt, res.stable, res.margin_error, note)
 
         cnt = _Counter(margin_function, omega, g, bar)
-        guess = linear_threshold(column, omega) * g / omega**2
-        amp_max = max_gamma * g / omega**2
+        with np.errstate(all="ignore"):
+            guess = linear_threshold(column, omega) * amp_of
+        amp_max = max_gamma * amp_of
         if bracket is not None:
             b_lo, b_hi = (check_positive("bracket", b, allow_zero=True) for b in bracket)
             if not b_lo < b_hi:
                 raise ValueError(f"bracket must be (Gamma-, Gamma+) with Gamma- < Gamma+, "
                                  f"got {bracket!r}")
-            a_lo, a_hi = b_lo * g / omega**2, b_hi * g / omega**2
+            a_lo, a_hi = b_lo * amp_of, b_hi * amp_of
             ok = (a_lo == 0 or cnt.margin(a_lo) >= 0) and cnt.margin(a_hi) < 0
             br = (a_lo, a_hi) if ok else None
         else:
-            br = _initial_bracket(cnt, min(guess, amp_max), amp_max)
+            br = _initial_bracket(cnt, min(guess, amp_max) if math.isfinite(guess) else 0.0,
+                                  amp_max, amp_flying=amp_of)
         if br is None:
             return CriticalResult(
                 gamma=max_gamma, amplitude=amp_max,
@@ -351,8 +448,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                 if a == 0.0:
                     return 1.0
                 m = cnt.margin(a)
-                b_lo, b_hi = cnt.bracket()
-                if (b_hi - b_lo) / b_hi < rtol:
+                if cnt.error_bound()[0] < rtol:
                     raise _BracketClosed(a)
                 return m
 
@@ -362,13 +458,13 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
             except _BracketClosed:
                 b_lo, b_hi = cnt.bracket()
                 # linear interpolation of the margin inside the closed bracket
-                m_lo = dict(cnt.points)[b_lo]
+                m_lo = dict(cnt.points).get(b_lo, 1.0)
                 m_hi = dict(cnt.points)[b_hi]
                 root = b_lo + (b_hi - b_lo) * m_lo / (m_lo - m_hi)
             step = 0.4 * rtol * root
             for _ in range(8):
                 lo, hi = cnt.bracket()
-                if (hi - lo) / hi < rtol:
+                if cnt.error_bound()[0] < rtol or (hi - lo) / hi < 0.1 * rtol:
                     break
                 # probe just beside the root estimate, on the side where the bracket is wide
                 a = root - step if root - lo > hi - root else root + step
@@ -379,15 +475,43 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     finally:
         if bar is not None:
             bar.close()
-    width = (hi - lo) / hi
-    converged = bool(width < rtol and cnt.all_stable)
-    msg = "converged" if converged else (
-        "an unstable run" if not cnt.all_stable else f"bracket width {width:.2g} >= rtol")
+    bound, width, why = cnt.error_bound()
+    converged = bool(bound < rtol and cnt.all_stable)
+    if converged:
+        msg = "converged"
+    elif not cnt.all_stable:
+        msg = "an unstable run"
+    elif why:
+        msg = f"not converged: {why}"
+    else:
+        msg = f"not converged: bracket width {width:.2g} >= rtol {rtol:g}"
+    notes = [cnt.notes[a] for a in (lo, hi) if a in cnt.notes]
+    if not converged and notes and not why.startswith("the run at"):
+        msg += f" (bracket end: {notes[0]})"
+    if not converged and column.beta == 0.0:
+        msg += "; " + _undamped_note(column, omega)
     return CriticalResult(gamma=root * omega**2 / g, amplitude=root, bracket=(lo, hi),
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
-                          model="nonlinear", criterion=criterion, error_bound=width,
+                          model="nonlinear", criterion=criterion,
+                          error_bound=bound if math.isfinite(bound) else width,
                           search=search, omega=omega, message=msg)
+
+
+def _undamped_note(column: Column, omega: float) -> str:
+    """What to say about a search on an undamped column (and near which resonance)."""
+    note = ("no damping (beta = 0): transients never decay, so the simulated onset depends "
+            "on the run's start and length")
+    w_k = eigenfrequencies(column)
+    k = int(np.argmin(np.abs(w_k - omega)))
+    dist = abs(omega / w_k[k] - 1.0)
+    with np.errstate(all="ignore"):
+        lin = float(1.0 / np.abs(linear_response(column, omega)))
+    if lin < 1e-2:
+        note = (f"omega = {omega:.8g} rad/s is {dist:.1e} from the undamped resonance "
+                f"w_{k + 1} = {w_k[k]:.8g} rad/s (linear threshold {lin:.2g}): no steady "
+                f"state there; " + note)
+    return note
 
 
 def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | None = None,

@@ -15,11 +15,13 @@ __all__ = ["critical_table", "theory_grid_table", "theory_table"]
 
 
 def _fmt(x: float, digits: int = 6) -> str:
-    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return f"{x:.{digits}g}"
 
 
 def _freq(w: float) -> str:
-    return "inf" if math.isinf(w) else f"{w:.4f}"
+    return _fmt(w) if math.isinf(w) else f"{w:.4f}"
 
 
 def theory_table(column: Column) -> str:

@@ -46,6 +46,8 @@ import scipy.optimize as so
 import scipy.special as sp
 
 from shakenv.column import Column
+from shakenv.linear import check_omega
+from shakenv.continuum import _abs_scaled_bessel
 from shakenv.continuum import inverse_response as _continuum_inverse_response
 
 __all__ = [
@@ -147,17 +149,7 @@ def _cached(cache: dict, column: Column, compute: Callable[[_Scene], T]) -> T:
 def _omega_array(omega: ArrayLike, name: str = "omega") -> tuple[np.ndarray, bool]:
     """Validate omega (finite, >= 0, rad/s) and return (float array, was_scalar)."""
     scalar = np.ndim(omega) == 0
-    try:
-        w = np.asarray(omega, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a real number or array of real numbers in [0, inf) rad/s, "
-            f"got {omega!r}"
-        ) from None
-    bad = ~np.isfinite(w) | (w < 0)
-    if np.any(bad):
-        first = w[bad].flat[0] if w.ndim else float(w)
-        raise ValueError(f"{name} must be finite and >= 0 rad/s (range [0, inf)), got {first!r}")
+    w = check_omega(omega, name=name)
     return w, scalar
 
 
@@ -241,9 +233,9 @@ def inverse_response_elastic(column: Column, omega: ArrayLike) -> ArrayLike:
     """
     w, scalar = _omega_array(omega)
     big_omega = (column.length**5 / (column.gravity * column.kappa**2)) ** (1.0 / 6.0) * w
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bessel = np.abs(sp.jv(_NU, _ELASTIC_ARG * big_omega))
-        out = (0.24**0.2 * _GAMMA_35) * big_omega**0.4 * bessel
+    # (6/25)^{1/5} Omega^{2/5} = ((2/5) sqrt(6) Omega / 2)^{2/5}: the same scaled Bessel
+    # function as the continuum formula, evaluated without overflow or NaN at any w
+    out = _GAMMA_35 * _abs_scaled_bessel(_ELASTIC_ARG * big_omega + 0j)
     out = np.where(w == 0, 1.0, out)
     return _wrap(out, scalar)
 
@@ -270,11 +262,15 @@ def taylor_inverse_response(column: Column, omega: ArrayLike, order: int = 4) ->
         raise ValueError(f"order must be 2 or 4, got {order!r}")
     w, scalar = _omega_array(omega)
     t = column.time_scale
-    w2 = w * w
-    out = 1.0 - 0.4 * t * w2
-    if order == 4:
-        damp = (column.gravity / (column.kappa**4 * column.length**5)) ** (1.0 / 3.0)
-        out = out + t * t * w2 * w2 * (0.03 + (8.0 / 45.0) * column.beta**2 * damp)
+    with np.errstate(over="ignore"):
+        tw2 = t * w * w  # may overflow to inf at huge w: the polynomial is then +-inf
+        if order == 2:
+            out = 1.0 - 0.4 * tw2
+        else:
+            damp = (column.gravity / (column.kappa**4 * column.length**5)) ** (1.0 / 3.0)
+            c4 = 0.03 + (8.0 / 45.0) * column.beta**2 * damp
+            # 1 + T w² (c4 T w² - 2/5): no inf - inf at huge w
+            out = 1.0 + tw2 * (c4 * tw2 - 0.4)
     return _wrap(out, scalar)
 
 

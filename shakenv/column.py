@@ -12,27 +12,116 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["Column", "check_finite", "check_positive"]
+__all__ = ["Column", "ParameterTypeError", "check_finite", "check_int", "check_positive",
+           "real_array", "show", "MAX_BEADS", "MAX_STATIC_OVERLAP", "MIN_STATIC_OVERLAP"]
+
+#: Most beads a Column may have (its arrays are O(N); simulate refuses long runs anyway).
+MAX_BEADS = 1_000_000
+#: Largest static overlap of the bottom contact, as a fraction of the bead diameter 2 r.
+#: Hertz's law is a small-deformation result: at Xi / (2 r) = 0.1 the contact radius
+#: sqrt(r Xi / 2) is already ~0.3 r. The paper's column has 0.0035; kappa = 1 m²/s² (a
+#: typo for 1e4?) would give 3.3 bead diameters.
+MAX_STATIC_OVERLAP = 0.1
+#: Smallest static overlap of the bottom contact over 2 r: below it the contact frequencies
+#: (~ sqrt(N g / Xi)) and the stiffness matrix leave the range where double precision and
+#: LAPACK work (kappa = 1e300 overflowed an eigenvalue solve). 1e-12 of a bead is far
+#: below anything physical (10 fm for a 1 cm bead).
+MIN_STATIC_OVERLAP = 1e-12
+
+
+class ParameterTypeError(TypeError, ValueError):
+    """A parameter of the wrong type (a bool or a string where a number belongs, ...).
+
+    It is a TypeError, and also a ValueError so that callers that treat every bad argument
+    as a ValueError (the command line, the env, sweeps) catch it too.
+    """
+
+
+def show(value) -> str:
+    """A value for an error message: ``0.0`` for np.float64(0.0), ``3`` for np.int64(3)."""
+    if isinstance(value, bool | np.bool_):
+        return repr(bool(value))
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _is_number_like_but_not_real(value) -> bool:
+    return isinstance(value, bool | np.bool_ | str | bytes | complex | np.complexfloating)
 
 
 def check_finite(name: str, value: float) -> float:
-    """Return ``float(value)`` or raise ValueError naming ``name`` if not a finite real."""
+    """Return ``float(value)``; raise naming ``name`` unless a finite real number.
+
+    One rule for real arguments everywhere: Python and numpy integers and floats (and
+    0-d arrays of them) pass; bool, str and complex values raise ``ParameterTypeError``
+    (a TypeError that is also a ValueError); NaN and inf raise ValueError.
+    """
+    if _is_number_like_but_not_real(value) or (
+            isinstance(value, np.ndarray) and (value.ndim != 0 or value.dtype.kind not in "iuf")):
+        raise ParameterTypeError(f"{name} must be a finite real number, got {show(value)}")
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
+        raise ParameterTypeError(f"{name} must be a finite real number, got {show(value)}"
+                                 ) from None
     if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, got {show(value)}")
     return x
 
 
+def real_array(name: str, value) -> np.ndarray:
+    """``value`` as a float64 array; ``ParameterTypeError`` naming ``name`` unless it is a
+    real number or an array of them (bool, str, complex and object arrays are refused)."""
+    if _is_number_like_but_not_real(value):
+        raise ParameterTypeError(f"{name} must be a real number or an array of real numbers, "
+                                 f"got {show(value)}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raw = None
+    if raw is None or raw.dtype.kind not in "iuf":
+        raise ParameterTypeError(f"{name} must be a real number or an array of real numbers, "
+                                 f"got {show(value)}")
+    return raw.astype(np.float64, copy=False)
+
+
 def check_positive(name: str, value: float, *, allow_zero: bool = False, unit: str = "") -> float:
-    """Return ``float(value)``; raise ValueError naming ``name`` unless finite and > 0 (>= 0)."""
+    """Return ``float(value)``; raise naming ``name`` unless finite and > 0 (>= 0)."""
     x = check_finite(name, value)
     bound = ">= 0" if allow_zero else "> 0"
     if x < 0 or (x == 0 and not allow_zero):
         u = f" {unit}" if unit else ""
-        raise ValueError(f"{name} must be finite and {bound}{u}, got {value!r}")
+        raise ValueError(f"{name} must be finite and {bound}{u}, got {show(value)}")
+    return x
+
+
+def check_int(name: str, value, *, minimum: int = 0, maximum: int | None = None,
+              what: str = "") -> int:
+    """Return ``int(value)`` for an integer in [minimum, maximum]; raise naming ``name``.
+
+    One rule for integer arguments: Python and numpy integers pass, and so does an
+    integral float (2.0, as a YAML or JSON file may write it); bool and str raise
+    ``ParameterTypeError``, other values ValueError.
+    """
+    how = f" ({what})" if what else ""
+    rng = f">= {minimum}" if maximum is None else f">= {minimum} and <= {maximum}"
+    if _is_number_like_but_not_real(value):
+        raise ParameterTypeError(f"{name} must be an integer {rng}{how}, got {show(value)}")
+    if isinstance(value, int | np.integer):
+        x = int(value)
+    elif isinstance(value, float | np.floating) and math.isfinite(value) \
+            and float(value).is_integer():
+        x = int(value)
+    else:
+        raise ValueError(f"{name} must be an integer {rng}{how}, got {show(value)}")
+    if x < minimum or (maximum is not None and x > maximum):
+        raise ValueError(f"{name} must be an integer {rng}{how}, got {x}")
     return x
 
 
@@ -70,37 +159,51 @@ class Column:
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
-        n = self.n_beads
-        if isinstance(n, bool) or not isinstance(n, int | np.integer):
-            if isinstance(n, float) and math.isfinite(n) and n == int(n):
-                n = int(n)
-            else:
-                raise ValueError(f"n_beads must be an integer >= 1, got {self.n_beads!r}")
-        if n < 1:
-            raise ValueError(f"n_beads must be an integer >= 1, got {self.n_beads!r}")
-        object.__setattr__(self, "n_beads", int(n))
+        n = check_int("n_beads", self.n_beads, minimum=1, maximum=MAX_BEADS,
+                      what="moving beads")
+        object.__setattr__(self, "n_beads", n)
         object.__setattr__(self, "length", check_positive("length", self.length, unit="m"))
         object.__setattr__(self, "kappa", check_positive("kappa", self.kappa, unit="m²/s²"))
         object.__setattr__(
             self, "beta", check_positive("beta", self.beta, allow_zero=True, unit="m²/s")
         )
         object.__setattr__(self, "gravity", check_positive("gravity", self.gravity, unit="m/s²"))
-        # Derived quantities must be finite too (e.g. kappa=1e300 with a tiny radius overflows).
+        # The bottom contact's static overlap over the bead diameter, in closed form (no
+        # arrays before the checks): Xi_0 / (2 r) = (2 sqrt(2) g L / kappa)^{2/3} / 2,
+        # independent of N. Computed in logs: g L / kappa may overflow.
+        log_ratio = (math.log(2.0 * math.sqrt(2.0)) + math.log(self.gravity)
+                     + math.log(self.length) - math.log(self.kappa))
+        log_frac = (2.0 / 3.0) * log_ratio - math.log(2.0)
+        frac = math.exp(min(log_frac, 700.0))
+        if not MIN_STATIC_OVERLAP <= frac <= MAX_STATIC_OVERLAP:
+            # kappa_bound: the kappa that puts the overlap on the violated bound
+            bound = MAX_STATIC_OVERLAP if frac > MAX_STATIC_OVERLAP else MIN_STATIC_OVERLAP
+            k_bound = math.exp(log_ratio - 1.5 * math.log(2.0 * bound) + math.log(self.kappa))
+            side = (f"at most {MAX_STATIC_OVERLAP:g} (Hertz contacts are small deformations)"
+                    if frac > MAX_STATIC_OVERLAP else
+                    f"at least {MIN_STATIC_OVERLAP:g} (beyond double precision)")
+            need = ">=" if frac > MAX_STATIC_OVERLAP else "<="
+            raise ValueError(
+                f"kappa = {show(self.kappa)} m²/s² with length = {show(self.length)} m and "
+                f"gravity = {show(self.gravity)} m/s² gives a static overlap of the bottom "
+                f"contact of {frac:.3g} bead diameters; it must be {side}, i.e. kappa "
+                f"{need} {k_bound:.3g} m²/s² for this length and gravity")
+        # The derived constants must be representable too (a radius whose 5/2 power
+        # underflows, a Hertz constant that overflows).
         if not self.radius**2.5 > 0.0:
-            raise ValueError(f"length / n_beads = {self.length!r} / {self.n_beads} gives a bead "
-                             "radius too small for a float (radius^2.5 underflows)")
+            raise ValueError(f"length / n_beads = {show(self.length)} / {self.n_beads} gives a "
+                             "bead radius too small for a float (radius^2.5 underflows)")
         for name in ("hertz_constant", "damping_constant"):
             v = getattr(self, name)
             if not math.isfinite(v) or (name == "hertz_constant" and v <= 0):
                 raise ValueError(
                     f"the column's {name} = {v!r} is not finite: kappa, beta and length "
-                    "are out of the range a float can represent"
-                )
-        if not np.all(np.isfinite(self.static_compressions)) or self.static_compressions[-1] <= 0:
-            raise ValueError(
-                "the column's static compressions underflow or overflow: choose kappa, "
-                "length and n_beads closer to physical values"
-            )
+                    "are out of the range a float can represent")
+        xi_top = (self.gravity / self.hertz_constant) ** (2.0 / 3.0)
+        if not (xi_top > 0.0 and math.isfinite(1.5 * self.hertz_constant * math.sqrt(
+                (self.n_beads * self.gravity / self.hertz_constant) ** (2.0 / 3.0)))):
+            raise ValueError("the column's static compressions underflow or overflow: choose "
+                             "kappa, length and n_beads closer to physical values")
 
     # ----------------------------------------------------------------- constructors
     @classmethod

@@ -21,7 +21,7 @@ from scipy.special import jve
 from shakenv.column import Column
 from shakenv.linear import check_omega
 
-__all__ = ["inverse_response"]
+__all__ = ["bessel_argument", "inverse_response"]
 
 
 def inverse_response(column: Column, omega):
@@ -38,10 +38,21 @@ def inverse_response(column: Column, omega):
     float or ndarray (shape of ``omega``)
     """
     om = check_omega(omega)
-    y = (1.2 * om * column.length_scale
-         / np.sqrt(1.5 * column.kappa - 1j * om * column.beta + 0j))
-    val = gamma_fn(0.6) * _abs_scaled_bessel(y)
+    val = gamma_fn(0.6) * _abs_scaled_bessel(bessel_argument(column, om))
     return float(val) if np.ndim(val) == 0 else val
+
+
+def bessel_argument(column: Column, omega) -> np.ndarray:
+    """y(w) = (6/5) w ell / sqrt(3 kappa / 2 - i w beta), complex, first quadrant.
+
+    Written as (6/5) ell sqrt(w) / sqrt(3 kappa / (2 w) - i beta), so that neither w beta
+    nor w ell overflows for any finite w and beta (w = 0 gives y = 0).
+    """
+    om = np.asarray(omega, dtype=np.float64)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        den = np.sqrt(1.5 * column.kappa / om - 1j * column.beta + 0j)
+        y = 1.2 * column.length_scale * np.sqrt(om) / den
+    return np.where(om == 0.0, 0j, y)
 
 
 def _abs_scaled_bessel(y: np.ndarray) -> np.ndarray:
@@ -60,8 +71,27 @@ def _abs_scaled_bessel(y: np.ndarray) -> np.ndarray:
     out[small] = np.abs(series) / gamma_fn(0.6)
     big = ~small
     yb = y[big]
-    with np.errstate(divide="ignore", over="ignore"):
-        log_abs = (0.4 * np.log(np.abs(yb / 2.0)) + np.log(np.abs(jve(-0.4, yb)))
-                   + np.abs(yb.imag))
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        log_j = np.log(np.abs(jve(-0.4, yb))) + np.abs(yb.imag)  # log |J_{-2/5}(y)|
+        lost = ~np.isfinite(log_j) & (np.abs(yb) > 1e8)  # jve gives NaN beyond |y| ~ 1e16
+        log_j[lost] = _log_abs_bessel_asymptotic(yb[lost])
+        log_abs = 0.4 * np.log(np.abs(yb / 2.0)) + log_j
         out[big] = np.exp(log_abs)
     return out
+
+
+def _log_abs_bessel_asymptotic(y: np.ndarray) -> np.ndarray:
+    """log |J_{-2/5}(y)| for |y| > 1e8 from Hankel's expansion, |arg y| < pi.
+
+    J_nu(y) = sqrt(2 / (pi y)) (cos(y - nu pi / 2 - pi / 4) + O(1 / y)); the neglected term
+    is (4 nu² - 1) / (8 y) ~ 1e-9 relative at |y| = 1e8 and below rounding where scipy's
+    ``jve`` stops (|y| ~ 1e16). |cos(a + i b)|² = cos² a + sinh² b, in logs for large |b|.
+    For real y beyond ~1e15 the phase a is lost to rounding (y is not known to better than
+    its ulp, > 2 pi there): the value is then some point between 0 and the envelope.
+    """
+    a = y.real + 0.4 * np.pi / 2.0 - np.pi / 4.0
+    b = np.abs(y.imag)
+    with np.errstate(divide="ignore", over="ignore"):
+        log_cos = np.where(b > 20.0, b - np.log(2.0),
+                           0.5 * np.log(np.cos(a) ** 2 + np.sinh(np.minimum(b, 20.0)) ** 2))
+        return 0.5 * np.log(2.0 / (np.pi * np.abs(y))) + log_cos

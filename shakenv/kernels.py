@@ -66,11 +66,35 @@ D_MAX_OVERLAP = 14  # max over contacts and steps of xi_k / (2 r)
 D_MIN_FORCE = 15  # min over contacts and steps of the clamped force (>= 0 by construction)
 D_ACTIVE_ITERS = 16  # max active-set passes of the implicit solve (imex)
 D_TRANSIENT_END = 17  # time at which judging started, s
-N_DIAG = 18
+# Convergence bookkeeping (run_column_adaptive; see ``window_error``):
+D_MARGIN_ERROR = 18  # estimated error of the judged margin (criterion's), margin units
+D_WINDOW_DRIFT = 19  # |min over the judged window - min over the window before|
+D_PERIODS_DONE = 20  # whole drive periods integrated
+D_STOP = 21  # STOP_* code: why the run ended
+D_CONVERGED = 22  # 1.0 when D_MARGIN_ERROR <= the tolerance at the end, else 0.0
+N_DIAG = 23
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_PASSED = 2
+
+# Why an adaptive run ended.
+STOP_MAX_STEPS = 0  # it used all the steps it was given
+STOP_CONVERGED = 1  # the judged margin agreed with the earlier windows to the tolerance
+STOP_FAR_SEPARATED = 2  # separated by far (margin < -1), the verdict beyond doubt
+STOP_ABORTED = 3  # unstable or non-finite: ended early
+
+# Per-period record of the adaptive runs: one row per drive period, these columns.
+P_MARGIN_GEOMETRIC = 0
+P_MARGIN_FORCE = 1
+P_MIN_TOP_FORCE = 2
+P_SEP_GEOMETRIC = 3  # first time in the period with xi_top < 0, or -1
+P_SEP_FORCE = 4
+P_RESPONSE_RE = 5  # sum over the period's steps of w_N cos(w t)
+P_RESPONSE_IM = 6  # sum of -w_N sin(w t)
+N_PERIOD_COLS = 7
+#: Earlier windows compared with the judged one (the ring buffer holds MAX_BASELINE + 1).
+MAX_BASELINE = 64
 
 
 @njit(cache=True)
@@ -224,11 +248,112 @@ def _implicit_velocity(v, v_half, dt, load, elastic, damping, active, force, sub
     return changed
 
 
+@njit(cache=True)
+def _window_min(ring, n_done, window, col, k):
+    """min of column ``col`` over the k-th window before the last (k = 0: the last)."""
+    size = ring.shape[0]
+    m = np.inf
+    for i in range(window):
+        x = ring[(n_done - k * window - 1 - i) % size, col]
+        if x < m:
+            m = x
+    return m
+
+
+@njit(cache=True)
+def window_error(ring, n_done, window, col, q, baseline, tol):
+    """Judged margin and its estimated error from the per-period record (adaptive runs).
+
+    ``ring`` holds the last ``ring.shape[0]`` periods (row ``p % ring.shape[0]`` for period
+    p); ``n_done`` periods are complete. The judged window W_0 is the last ``window``
+    periods, W_k the ``window`` periods k windows earlier, m_k the minimum of column
+    ``col`` over W_k, for k = 1..J, J = min(``baseline``, windows available). The error
+    estimate is the largest of
+
+    * agreement: max_k |m_0 - m_k|, the judged margin against every earlier window (the
+      baseline reaches one e-fold of the slowest linear transient back, so that a slow
+      beat cannot hide a transient between two windows);
+    * the linear tail: |m_0 - m_k| q^k / (1 - q^k), what is left of a transient decaying
+      like the slowest linear mode, q = exp(-rate window T) per window (q = 1, beta = 0:
+      any difference makes it infinite);
+    * the measured tail: with drifts d_k = |m_{k-1} - m_k| shrinking by
+      rho = (d_1 / d_J)^(1/(J-1)) per window (a nonlinear transient, flying beads, decays
+      far more slowly than the linear modes), d_1 rho / (1 - rho); infinite if the drifts
+      do not shrink, unless every difference is below 1e-3 ``tol`` (stationary).
+
+    Returns ``(m_0, error, d_1)``; error is inf with fewer than two windows before W_0.
+    """
+    size = ring.shape[0]
+    m0 = np.inf
+    for i in range(min(window, n_done)):
+        x = ring[(n_done - 1 - i) % size, col]
+        if x < m0:
+            m0 = x
+    avail = n_done // window - 1
+    if size // window - 1 < avail:
+        avail = size // window - 1
+    j_max = min(baseline, avail)
+    if j_max < 1:
+        return m0, np.inf, np.inf
+    floor = 1e-3 * tol * max(1.0, abs(m0))
+    agree = 0.0
+    lin = 0.0
+    d_first = np.inf
+    d_last = np.inf
+    prev = m0
+    for k in range(1, j_max + 1):
+        mk = _window_min(ring, n_done, window, col, k)
+        diff = abs(m0 - mk)
+        if diff > agree:
+            agree = diff
+        qk = q**k
+        if qk >= 1.0:
+            est = np.inf if diff > 0.0 else 0.0
+        else:
+            est = diff * qk / (1.0 - qk)
+        if est > lin:
+            lin = est
+        d = abs(prev - mk)
+        if k == 1:
+            d_first = d
+        d_last = d
+        prev = mk
+    if j_max < 2:
+        return m0, np.inf, d_first
+    d1 = max(d_first, floor)
+    dj = max(d_last, floor)
+    rho = (d1 / dj) ** (1.0 / (j_max - 1))
+    if rho < 1.0:
+        tail = d1 * rho / (1.0 - rho)
+    else:
+        tail = 0.0 if agree <= floor else np.inf
+    err = agree
+    if lin > err:
+        err = lin
+    if tail > err:
+        err = tail
+    return m0, err, d_first
+
+
 @njit(cache=True, nogil=True)
 def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_time, dt,
                n_steps, judge_start, resp_start, w, v, rec_every, rec_t, rec_w, rec_v,
                rec_e, diag_out):
-    """Integrate one column for ``n_steps`` steps of ``dt`` from the state (w, v) in place.
+    """Integrate one column for exactly ``n_steps`` steps (``run_column_adaptive`` without
+    its per-period bookkeeping; the same parameters)."""
+    ring = np.empty((0, N_PERIOD_COLS))
+    return run_column_adaptive(method, xi_static, load, damp_static, two_r, amp, omega,
+                               ramp_time, dt, n_steps, judge_start, resp_start, w, v,
+                               rec_every, rec_t, rec_w, rec_v, rec_e, diag_out,
+                               0, n_steps, 1, 0, 1.0, 0.0, 1, ring)
+
+
+@njit(cache=True, nogil=True)
+def run_column_adaptive(method, xi_static, load, damp_static, two_r, amp, omega, ramp_time,
+                        dt, n_steps, judge_start, resp_start, w, v, rec_every, rec_t, rec_w,
+                        rec_v, rec_e, diag_out, steps_per_period, min_steps, window,
+                        criterion, decay_q, margin_tol, baseline, ring):
+    """Integrate one column from the state (w, v) in place, at most ``n_steps`` steps of ``dt``.
 
     Parameters
     ----------
@@ -243,14 +368,39 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
     dt : float
         Time step (s).
     n_steps, judge_start, resp_start : int
-        Steps to take; first step judged for separation; first step of the response
-        projection (the projection runs to the end over whole periods).
+        Most steps to take; first step judged for separation by the running accumulators;
+        first step of their response projection (which runs to the end). The adaptive
+        judgement below replaces both when the run completes.
     w, v : (N+1,) float64
         Initial perturbation state at t = 0 (w[0], v[0] are overwritten by the table).
     rec_every : int
         Record every this many steps into rec_t, rec_w, rec_v, rec_e (0 = no record).
     diag_out : (N_DIAG,) float64
         Diagnostics, see the D_* slots.
+    steps_per_period : int
+        Steps per drive period (> 0: whole periods are judged and the run may stop early;
+        0: no per-period bookkeeping, exactly ``n_steps`` steps, the D_* margins are the
+        running accumulators).
+    min_steps : int
+        Steps before the run may stop (a multiple of ``steps_per_period``).
+    window : int
+        Judged periods: the margins, separation times and response of the result are those
+        of the last ``window`` periods.
+    criterion : int
+        0 geometric, 1 force: the margin whose convergence decides the stop.
+    decay_q : float
+        exp(-rate window T), the slowest linear transient's decay over one window.
+    margin_tol : float
+        Stop once ``window_error`` <= margin_tol max(1, |margin|).
+    baseline : int
+        Earlier windows ``window_error`` compares with (<= MAX_BASELINE).
+    ring : (R, N_PERIOD_COLS) float64
+        Scratch for the per-period record, R >= (baseline + 1) window rows.
+
+    Returns
+    -------
+    int
+        Records written.
     """
     n = xi_static.shape[0]
     elastic = np.empty(n)
@@ -265,6 +415,9 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
     diag = np.empty(n + 1)
     sup = np.empty(n + 1)
     rhs = np.empty(n + 1)
+    spp = steps_per_period
+    ring_size = ring.shape[0]
+    col = 0 if criterion == 0 else 1
 
     w[0], v[0] = table_motion(amp, omega, ramp_time, 0.0)
     max_overlap = elastic_state(w, xi_static, load, damp_static, two_r, elastic, damping,
@@ -290,6 +443,7 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
     xi_top = xi_static[n - 1]
     load_top = load[n - 1]
     steps_done = 0
+    stop = STOP_MAX_STEPS
 
     for step in range(n_steps):
         t1 = (step + 1) * dt
@@ -375,11 +529,36 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
             sep_g = t1
         if mf < 0.0 and sep_f < 0.0:
             sep_f = t1
-        if step + 1 >= resp_start:
+        if step + 1 >= resp_start or spp > 0:
             # rectangle rule over whole periods (spectrally accurate for periodic signals)
             ph = omega * t1
-            resp_re += w[n] * math.cos(ph)
-            resp_im -= w[n] * math.sin(ph)
+            p_re = w[n] * math.cos(ph)
+            p_im = -w[n] * math.sin(ph)
+            if step + 1 >= resp_start:
+                resp_re += p_re
+                resp_im += p_im
+            if spp > 0:
+                row = (step // spp) % ring_size
+                if step % spp == 0:  # a period begins
+                    ring[row, P_MARGIN_GEOMETRIC] = np.inf
+                    ring[row, P_MARGIN_FORCE] = np.inf
+                    ring[row, P_MIN_TOP_FORCE] = np.inf
+                    ring[row, P_SEP_GEOMETRIC] = -1.0
+                    ring[row, P_SEP_FORCE] = -1.0
+                    ring[row, P_RESPONSE_RE] = 0.0
+                    ring[row, P_RESPONSE_IM] = 0.0
+                if mg < ring[row, P_MARGIN_GEOMETRIC]:
+                    ring[row, P_MARGIN_GEOMETRIC] = mg
+                if mf < ring[row, P_MARGIN_FORCE]:
+                    ring[row, P_MARGIN_FORCE] = mf
+                if f_un < ring[row, P_MIN_TOP_FORCE]:
+                    ring[row, P_MIN_TOP_FORCE] = f_un
+                if mg < 0.0 and ring[row, P_SEP_GEOMETRIC] < 0.0:
+                    ring[row, P_SEP_GEOMETRIC] = t1
+                if mf < 0.0 and ring[row, P_SEP_FORCE] < 0.0:
+                    ring[row, P_SEP_FORCE] = t1
+                ring[row, P_RESPONSE_RE] += p_re
+                ring[row, P_RESPONSE_IM] += p_im
 
         if (step + 1) % energy_stride == 0 or step + 1 == n_steps:
             en = excess_energy(w, v, xi_static, load)
@@ -403,7 +582,19 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
         if max_overlap > 1.0:
             status = STATUS_PASSED
             break
+        if spp > 0 and (step + 1) % spp == 0 and step + 1 >= min_steps:
+            # a period ends: stop once the judged margin has converged (or is far below 0)
+            m0, err, _ = window_error(ring, (step + 1) // spp, window, col, decay_q, baseline,
+                                      margin_tol)
+            if err <= margin_tol * max(1.0, abs(m0)):
+                stop = STOP_CONVERGED
+                break
+            if m0 < -1.0 and err < 0.5 * abs(m0):
+                stop = STOP_FAR_SEPARATED
+                break
 
+    if status != STATUS_OK:
+        stop = STOP_ABORTED
     n_resp = n_steps - resp_start + 1
     scale = 2.0 / (amp * n_resp) if amp > 0.0 and n_resp > 0 else 0.0
     diag_out[D_MARGIN_GEOMETRIC] = margin_g
@@ -424,26 +615,71 @@ def run_column(method, xi_static, load, damp_static, two_r, amp, omega, ramp_tim
     diag_out[D_MIN_FORCE] = fmin
     diag_out[D_ACTIVE_ITERS] = max_iters
     diag_out[D_TRANSIENT_END] = judge_start * dt
+    diag_out[D_STOP] = stop
+    diag_out[D_MARGIN_ERROR] = np.inf
+    diag_out[D_WINDOW_DRIFT] = np.inf
+    diag_out[D_CONVERGED] = 0.0
+    n_done = steps_done // spp if spp > 0 else 0
+    diag_out[D_PERIODS_DONE] = n_done
+    if spp > 0 and stop != STOP_ABORTED and n_done >= window:
+        # the result is the last `window` whole periods
+        m0, err, drift = window_error(ring, n_done, window, col, decay_q, baseline,
+                                      margin_tol)
+        diag_out[D_MARGIN_ERROR] = err
+        diag_out[D_WINDOW_DRIFT] = drift
+        diag_out[D_CONVERGED] = 1.0 if err <= margin_tol * max(1.0, abs(m0)) else 0.0
+        mgw = np.inf
+        mfw = np.inf
+        topw = np.inf
+        sgw = -1.0
+        sfw = -1.0
+        rre = 0.0
+        rim = 0.0
+        for i in range(window):  # oldest first, for the first separation time
+            row = (n_done - window + i) % ring_size
+            mgw = min(mgw, ring[row, P_MARGIN_GEOMETRIC])
+            mfw = min(mfw, ring[row, P_MARGIN_FORCE])
+            topw = min(topw, ring[row, P_MIN_TOP_FORCE])
+            if sgw < 0.0 and ring[row, P_SEP_GEOMETRIC] >= 0.0:
+                sgw = ring[row, P_SEP_GEOMETRIC]
+            if sfw < 0.0 and ring[row, P_SEP_FORCE] >= 0.0:
+                sfw = ring[row, P_SEP_FORCE]
+            rre += ring[row, P_RESPONSE_RE]
+            rim += ring[row, P_RESPONSE_IM]
+        scale_w = 2.0 / (amp * window * spp) if amp > 0.0 else 0.0
+        diag_out[D_MARGIN_GEOMETRIC] = mgw
+        diag_out[D_MARGIN_FORCE] = mfw
+        diag_out[D_SEP_TIME_GEOMETRIC] = sgw
+        diag_out[D_SEP_TIME_FORCE] = sfw
+        diag_out[D_MIN_TOP_FORCE] = topw
+        diag_out[D_RESPONSE_RE] = rre * scale_w
+        diag_out[D_RESPONSE_IM] = rim * scale_w
+        diag_out[D_TRANSIENT_END] = (n_done - window) * spp * dt
     return n_rec
 
 
 @njit(cache=True, parallel=True)
 def run_batch(method, n_beads, xi_static, load, damp_static, two_r, amp, omega, ramp_time, dt,
-              n_steps, judge_start, resp_start, w, v, diag_out):
-    """``run_column`` over a batch of independent columns and drives (numba prange).
+              n_steps, judge_start, resp_start, w, v, diag_out, steps_per_period, min_steps,
+              window, criterion, decay_q, margin_tol, baseline, ring_rows):
+    """``run_column_adaptive`` over a batch of independent columns and drives (numba prange).
 
     Row b uses the first ``n_beads[b]`` contacts of the padded (B, Nmax) arrays and the
-    first ``n_beads[b] + 1`` entries of the (B, Nmax+1) state rows; scalars are (B,) arrays.
+    first ``n_beads[b] + 1`` entries of the (B, Nmax+1) state rows; scalars are (B,) arrays
+    (``ring_rows[b]``: the size of row b's per-period record).
     """
     batch = n_beads.shape[0]
     rec_t = np.empty(0)
     rec_2 = np.empty((0, 1))
     for b in prange(batch):
         nb = n_beads[b]
-        run_column(method[b], xi_static[b, :nb], load[b, :nb], damp_static[b, :nb], two_r[b],
-                   amp[b], omega[b], ramp_time[b], dt[b], n_steps[b], judge_start[b],
-                   resp_start[b], w[b, :nb + 1], v[b, :nb + 1], 0, rec_t, rec_2, rec_2,
-                   rec_t, diag_out[b])
+        ring = np.empty((ring_rows[b], N_PERIOD_COLS))
+        run_column_adaptive(method[b], xi_static[b, :nb], load[b, :nb], damp_static[b, :nb],
+                            two_r[b], amp[b], omega[b], ramp_time[b], dt[b], n_steps[b],
+                            judge_start[b], resp_start[b], w[b, :nb + 1], v[b, :nb + 1], 0,
+                            rec_t, rec_2, rec_2, rec_t, diag_out[b], steps_per_period[b],
+                            min_steps[b], window[b], criterion[b], decay_q[b], margin_tol[b],
+                            baseline[b], ring)
 
 
 @njit(cache=True)

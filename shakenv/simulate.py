@@ -14,12 +14,11 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import eigh_tridiagonal
 
 from shakenv import kernels as K
-from shakenv.column import Column, check_positive
+from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
 from shakenv.drive import Drive
-from shakenv.linear import linear_response
+from shakenv.linear import linear_response, slowest_decay_rate
 
 __all__ = ["SimResult", "simulate", "simulate_batch", "plan_simulation", "SimPlan",
            "stability_limits", "METHODS", "CRITERIA", "STARTS"]
@@ -28,19 +27,45 @@ METHODS = ("auto", "verlet", "imex")
 CRITERIA = ("geometric", "force")
 STARTS = ("linear", "rest")
 _METHOD_CODE = {"verlet": 0, "imex": 1}
+_CRITERION_CODE = {"geometric": 0, "force": 1}
 
 # Auto time step: this fraction of the stability limit ...
 STABILITY_SAFETY = 0.5
 # ... and at least this many steps per drive period (second-order schemes: the phase error
 # per period is ~ (2 pi / STEPS_PER_PERIOD)² / 24, about 1e-5 here).
 MIN_STEPS_PER_PERIOD = 256
-# e-folds of the slowest transient waited out before judging (residual e^-8 ~ 3e-4).
-TRANSIENT_EFOLDS = {"linear": 8.0, "rest": 10.0}
+# Refuse drives whose period needs more steps than this (a very low omega on a stiff column):
+# the budget would refuse them anyway, after the planning arithmetic.
+MAX_STEPS_PER_PERIOD = 10**9
+#: Most judged periods (the per-period record holds (baseline + 1) x periods rows).
+MAX_JUDGED_PERIODS = 10_000
+# Transients (physics.md 6). The run integrates at least MIN_TRANSIENT_PERIODS (and at
+# least one judged window) before judging, then goes on period by period until the judged
+# margin has converged (``shakenv.kernels.window_error``), for up to MAX_TRANSIENT_EFOLDS
+# e-folds of the slowest linear transient (residual e^-20 ~ 2e-9) or
+# NONLINEAR_TRANSIENT_PERIODS, whichever is longer, never beyond MAX_TRANSIENT_PERIODS
+# periods or max_bead_steps.
 MIN_TRANSIENT_PERIODS = 2
-MAX_TRANSIENT_PERIODS = 200
-RAMP_PERIODS = 2.0
+MAX_TRANSIENT_EFOLDS = 20.0
+MAX_TRANSIENT_PERIODS = 2000
+NONLINEAR_TRANSIENT_PERIODS = 400
+#: Default absolute tolerance of the judged margin (margins are O(1): 1 at rest, 0 at onset;
+#: below -1, where beads fly, it is relative: margin_tol |margin|).
+DEFAULT_MARGIN_TOL = 1e-6
+RAMP_PERIODS = 2
 DEFAULT_MAX_BEAD_STEPS = 2e9
 MAX_RETRIES = 4
+#: Validity range of the implicit damping step: dt lambda_max (the damping matrix's
+#: Gershgorin bound times the step) at most this. The trapezoidal rule is A-stable but not
+#: L-stable: a stiff damped component decays by (1 - z/2) / (1 + z/2) ~ -(1 - 4/z) per step
+#: at z = dt lambda, so beyond z ~ 1e6 whatever excites it (an unloading contact's clamp)
+#: rings for ~z/4 steps and the contact forces come out wrong by orders of magnitude while
+#: the run looks stable (measured: wrong margins from z ~ 3e6 at N = 10, 500 rad/s, and from
+#: 8e7 at N = 200; right to 1e-5 up to z ~ 1e6 everywhere tried). 1e5 keeps a factor 30.
+#: At the auto step z ~ 2 beta w_max / (3 kappa), twice the damping ratio of the column's
+#: highest mode: beta up to ~4e5 m²/s on the paper's column (N = 60), ~3000 times its value.
+DAMPING_RATIO_MAX = 1e5
+MAX_RECORD_VALUES = 5e7
 
 
 @dataclass(frozen=True)
@@ -92,9 +117,30 @@ class SimResult:
     min_contact_force : float
         Min over all contacts and steps of the (clamped) contact force: >= 0.
     transient : float
-        Time (s) integrated before judging started.
+        Time (s) integrated before the judged window (whole periods).
     transient_residual : float
-        Estimated surviving fraction of the slowest transient, exp(-gamma_1 transient).
+        exp(-rate (transient - ramp)), the surviving fraction of the slowest linear
+        transient (``decay_rate``) at the start of the judged window.
+    converged : bool
+        The judged margin has converged: the estimated error ``margin_error`` is at most
+        ``margin_tol`` (times |margin| below -1), the run was stable and completed. This
+        is a check, not a promise of the linear decay: see ``margin_error``.
+    convergence : str
+        Why the run is (not) converged, in words: the drift between the last windows, the
+        estimated error and the tolerance; or the reason (no damping, a transient capped by
+        the budget, a user ``transient`` too short to compare windows, an unstable run).
+    margin_error : float
+        Estimated error of ``margin`` (margin units; inf when it cannot be estimated):
+        the judged window's minimum is compared with those of the windows of ``periods``
+        periods before it; with q = exp(-decay_rate periods T) the decay per window, the
+        transient still in it is |m_0 - m_k| q^k / (1 - q^k) for each earlier window k
+        (up to one e-fold back), never less than the drift |m_0 - m_1| (see
+        ``shakenv.kernels.window_error``). At beta = 0 (q = 1) any drift makes it inf.
+    margin_tol : float
+        The tolerance ``converged`` was judged against.
+    decay_rate : float
+        The slowest decay rate of the damped linearised column, 1/s
+        (``shakenv.linear.slowest_decay_rate``; 0 at beta = 0).
     """
 
     separated: bool
@@ -123,6 +169,11 @@ class SimResult:
     periods: int
     wall_time: float
     retries: int = 0
+    converged: bool = False
+    convergence: str = ""
+    margin_error: float = math.inf
+    margin_tol: float = DEFAULT_MARGIN_TOL
+    decay_rate: float = 0.0
     t: np.ndarray | None = field(default=None, repr=False)
     w: np.ndarray | None = field(default=None, repr=False)
     v: np.ndarray | None = field(default=None, repr=False)
@@ -159,25 +210,29 @@ class SimPlan:
     rec_every: int
     user_dt: bool
     max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS
+    min_steps: int = 0
+    decay_rate: float = 0.0
+    decay_q: float = 1.0
+    baseline: int = 1
+    margin_tol: float = DEFAULT_MARGIN_TOL
+    capped: str = ""  # why the run may not reach MAX_TRANSIENT_EFOLDS ("" if it can)
+
+    @property
+    def ring_rows(self) -> int:
+        """Rows of the kernel's per-period record: the judged window and its baseline."""
+        return (self.baseline + 1) * self.periods
 
 
 @lru_cache(maxsize=256)
 def _column_limits(column: Column) -> tuple[float, float, float]:
-    """(Gershgorin omega_max (rad/s), lambda_max (1/s), lowest eigenfrequency (rad/s))."""
+    """(Gershgorin omega_max (rad/s), lambda_max (1/s), slowest linear decay rate (1/s))."""
     s = column.linear_stiffnesses
     d = column.linear_dampings
     s_hi = np.append(s[1:], 0.0)
     d_hi = np.append(d[1:], 0.0)
     om_max = math.sqrt(float(np.max(2.0 * (s + s_hi))))
     lam_max = float(np.max(2.0 * (d + d_hi)))
-    diag = s + s_hi
-    off = -s[1:]
-    if column.n_beads == 1:
-        om1 = math.sqrt(float(diag[0]))
-    else:
-        om1 = math.sqrt(float(eigh_tridiagonal(diag, off, eigvals_only=True,
-                                               select="i", select_range=(0, 0))[0]))
-    return om_max, lam_max, om1
+    return om_max, lam_max, slowest_decay_rate(column)
 
 
 def stability_limits(column: Column) -> dict[str, float]:
@@ -192,7 +247,10 @@ def stability_limits(column: Column) -> dict[str, float]:
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in allowed:
+    if not isinstance(value, str):
+        raise ParameterTypeError(f"{name} must be one of {', '.join(map(repr, allowed))}; "
+                                 f"got {show(value)}")
+    if value not in allowed:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
     return value
 
@@ -201,38 +259,52 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                     method: str = "auto", dt: float | None = None,
                     criterion: str = "geometric", start: str = "linear",
                     record: int | None = None, transient: float | None = None,
-                    max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS) -> SimPlan:
+                    max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS,
+                    margin_tol: float = DEFAULT_MARGIN_TOL) -> SimPlan:
     """Validate the options and plan a run (see ``simulate`` for the parameters)."""
     if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     if not isinstance(drive, Drive):
-        raise ValueError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
-    if isinstance(periods, bool) or not isinstance(periods, int | np.integer) or periods < 1:
-        raise ValueError(f"periods must be an integer >= 1 (judged drive periods), got {periods!r}")
-    periods = int(periods)
+        raise ParameterTypeError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
+    periods = check_int("periods", periods, minimum=1, what="judged drive periods")
+    if periods > MAX_JUDGED_PERIODS:
+        raise ValueError(f"periods must be at most {MAX_JUDGED_PERIODS} (judged drive "
+                         f"periods), got {periods}")
     method = _choice("method", method, METHODS)
     criterion = _choice("criterion", criterion, CRITERIA)
     start = _choice("start", start, STARTS)
-    if record is not None and (isinstance(record, bool) or not isinstance(record, int | np.integer)
-                               or record < 1):
-        raise ValueError(f"record must be None or an integer >= 1 (samples per period), "
-                         f"got {record!r}")
+    if record is not None:
+        record = check_int("record", record, minimum=1, what="samples per period, or None")
     max_bead_steps = check_positive("max_bead_steps", max_bead_steps)
+    margin_tol = check_positive("margin_tol", margin_tol)
     user_dt = dt is not None
     if user_dt:
         dt = check_positive("dt", dt, unit="s")
     if transient is not None:
         transient = check_positive("transient", transient, allow_zero=True, unit="s")
 
-    om_max, lam_max, om1 = _column_limits(column)
+    # a lower bound on the cost before any O(N) work: at least MIN_STEPS_PER_PERIOD steps
+    # per period over the shortest run
+    floor_steps = (max(MIN_TRANSIENT_PERIODS, 2 * periods) + periods) * MIN_STEPS_PER_PERIOD
+    if transient is not None:
+        floor_steps = (math.ceil(transient / drive.period - 1e-9) + periods) \
+            * MIN_STEPS_PER_PERIOD
+    if float(floor_steps) * column.n_beads > max_bead_steps:
+        raise ValueError(
+            f"this scene needs at least {floor_steps:.3g} steps x {column.n_beads} beads = "
+            f"{float(floor_steps) * column.n_beads:.3g} bead-steps, over the budget "
+            f"max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps to run it")
+    om_max, lam_max, rate = _column_limits(column)
     dt_el = 2.0 / om_max
     dt_damp = 1.0 / lam_max if lam_max > 0 else math.inf  # see shakenv.kernels, verlet
     period = drive.period
     amp = drive.amplitude
+    n = column.n_beads
 
     # Initial state: the linear steady state, when it is meaningful.
-    w0 = np.zeros(column.n_beads + 1)
-    v0 = np.zeros(column.n_beads + 1)
+    w0 = np.zeros(n + 1)
+    v0 = np.zeros(n + 1)
     start_used = start
     strain = 0.0
     if start == "linear" and amp > 0:
@@ -240,7 +312,9 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
             wk = linear_response(column, drive.omega, full=True)
             wr = amp * wk
             strain_k = np.abs(wr[:-1] - wr[1:]) / column.static_compressions
-        if np.all(np.isfinite(wr)) and np.max(strain_k) < 20.0:
+        # |W| beyond 1e8 is a singular solve (an undamped resonance within rounding), not a
+        # steady state: start from rest there
+        if np.all(np.isfinite(wr)) and np.max(np.abs(wk)) < 1e8 and np.max(strain_k) < 20.0:
             w0 = wr.real.copy()
             v0 = (-drive.omega * wr.imag).copy()
             strain = float(np.max(strain_k))
@@ -266,47 +340,90 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
     else:
         target = min(STABILITY_SAFETY * limit / stiffen, period / MIN_STEPS_PER_PERIOD)
         steps_per_period = max(MIN_STEPS_PER_PERIOD, math.ceil(period / target))
+    if steps_per_period > MAX_STEPS_PER_PERIOD:
+        raise ValueError(
+            f"this drive period ({period:.3g} s) needs {steps_per_period:.3g} steps of at most "
+            f"{min(limit, period):.3g} s, over {MAX_STEPS_PER_PERIOD:.0e}: omega = "
+            f"{drive.omega:.3g} rad/s is too low for this column (raise omega or shorten "
+            "the step's limit with a softer column)")
     dt_used = period / steps_per_period
+    if method == "imex" and dt_used * lam_max > DAMPING_RATIO_MAX:
+        ratio = dt_used * lam_max
+        raise ValueError(
+            f"beta = {column.beta:.3g} m²/s is outside the simulator's validity range for "
+            f"this column at dt = {dt_used:.3g} s: dt lambda_max = {ratio:.3g} exceeds "
+            f"{DAMPING_RATIO_MAX:.0e}, beyond which the trapezoidal damping step rings and "
+            f"the contact forces come out wrong; here beta <= "
+            f"{column.beta * DAMPING_RATIO_MAX / ratio:.3g} m²/s (or a dt "
+            f"{ratio / DAMPING_RATIO_MAX:.3g} times smaller)")
 
-    gamma1 = om1 * om1 * column.beta / (3.0 * column.kappa)
-    ramp_time = RAMP_PERIODS * period if start_used == "rest" else 0.0
+    ramp_periods = RAMP_PERIODS if start_used == "rest" else 0
+    ramp_time = ramp_periods * period
+    capped = ""
     if transient is None:
-        efolds = TRANSIENT_EFOLDS[start_used]
-        if gamma1 > 0 and efolds / gamma1 < MAX_TRANSIENT_PERIODS * period:
-            n_tr = max(MIN_TRANSIENT_PERIODS, math.ceil(efolds / gamma1 / period))
-        else:  # undamped (or nearly): transients never decay; the linear start avoids most
-            n_tr = MAX_TRANSIENT_PERIODS if start_used == "rest" else MIN_TRANSIENT_PERIODS
-        transient_steps = n_tr * steps_per_period + (
-            math.ceil(ramp_time / dt_used) if ramp_time else 0)
+        # two windows before the judged one: the least that ``window_error`` can judge
+        tr_min = ramp_periods + max(MIN_TRANSIENT_PERIODS, 2 * periods)
+        if rate > 0.0:
+            # the linear rate does not bound a strongly nonlinear transient (flying beads
+            # decay far more slowly): never stop before NONLINEAR_TRANSIENT_PERIODS either
+            need = MAX_TRANSIENT_EFOLDS / rate / period
+            tr_max = ramp_periods + math.ceil(
+                max(min(need, 10.0 * MAX_TRANSIENT_PERIODS), NONLINEAR_TRANSIENT_PERIODS))
+            if need > MAX_TRANSIENT_PERIODS:
+                capped = (f"{MAX_TRANSIENT_EFOLDS:g} e-folds of the slowest linear transient "
+                          f"(rate {rate:.3g} 1/s) need {need * period:.3g} s; the cap is "
+                          f"{MAX_TRANSIENT_PERIODS} periods")
+                tr_max = ramp_periods + MAX_TRANSIENT_PERIODS
+        else:
+            tr_max = tr_min  # beta = 0: nothing decays, a longer run would not converge
+        tr_max = max(tr_max, tr_min)
     else:
-        transient_steps = math.ceil(transient / dt_used)
-    judge_start = transient_steps + 1
-    n_steps = transient_steps + periods * steps_per_period
-    resp_start = n_steps - periods * steps_per_period + 1
-    transient_time = transient_steps * dt_used
-    residual = math.exp(-gamma1 * max(transient_time - ramp_time, 0.0)) if gamma1 > 0 else 1.0
-
-    cost = float(n_steps) * column.n_beads
+        tr_min = tr_max = math.ceil(transient / period - 1e-9)
+    min_steps = (tr_min + periods) * steps_per_period
+    n_steps = (tr_max + periods) * steps_per_period
+    cost = float(min_steps) * n
     if cost > max_bead_steps:
         raise ValueError(
-            f"this scene needs about {n_steps:.3g} steps x {column.n_beads} beads = {cost:.3g} "
+            f"this scene needs at least {min_steps:.3g} steps x {n} beads = {cost:.3g} "
             f"bead-steps (dt = {dt_used:.3g} s, method {method}, "
-            f"{transient_time:.3g} s transient + {periods} periods of {period:.3g} s), over the "
+            f"{tr_min} transient + {periods} judged periods of {period:.3g} s), over the "
             f"budget max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps to run it")
+    fit = math.floor(max_bead_steps / (n * steps_per_period)) - periods
+    if tr_max > fit:
+        capped = (f"the budget max_bead_steps = {max_bead_steps:.3g} allows {fit} transient "
+                  f"periods" + (f" ({capped})" if capped else ""))
+        tr_max = fit
+        n_steps = (tr_max + periods) * steps_per_period
 
     rec_every = 0
     if record is not None:
         rec_every = max(1, steps_per_period // int(record))
-        n_rec = n_steps // rec_every
-        if n_rec * (column.n_beads + 1) > 5e7:
-            raise ValueError(f"record={record} would store {n_rec} x {column.n_beads + 1} "
+        per_period = steps_per_period // rec_every
+        if min_steps // rec_every * (n + 1) > MAX_RECORD_VALUES:
+            raise ValueError(f"record={record} would store {min_steps // rec_every} x {n + 1} "
                              "values; record fewer samples per period")
+        fit = math.floor(MAX_RECORD_VALUES / (per_period * (n + 1))) - periods
+        if tr_max > fit:
+            capped = f"the record ({record} per period) allows {fit} transient periods"
+            tr_max = fit
+            n_steps = (tr_max + periods) * steps_per_period
+
+    q = math.exp(-rate * periods * period)
+    if q >= 1.0:
+        baseline = K.MAX_BASELINE
+    else:  # windows reaching one e-fold of the slowest linear transient back, at least 2
+        baseline = min(K.MAX_BASELINE, max(2, math.ceil(1.0 / (rate * periods * period))))
+    transient_time = tr_min * steps_per_period * dt_used
+    residual = math.exp(-rate * max(transient_time - ramp_time, 0.0))
     return SimPlan(column=column, drive=drive, method=method, dt=dt_used,
-                   steps_per_period=steps_per_period, n_steps=n_steps, judge_start=judge_start,
-                   resp_start=resp_start, transient=transient_time, transient_residual=residual,
+                   steps_per_period=steps_per_period, n_steps=n_steps,
+                   judge_start=tr_min * steps_per_period + 1,
+                   resp_start=n_steps - periods * steps_per_period + 1,
+                   transient=transient_time, transient_residual=residual,
                    ramp_time=ramp_time, start=start_used, criterion=criterion, periods=periods,
                    w0=w0, v0=v0, rec_every=rec_every, user_dt=user_dt,
-                   max_bead_steps=max_bead_steps)
+                   max_bead_steps=max_bead_steps, min_steps=min_steps, decay_rate=rate,
+                   decay_q=q, baseline=baseline, margin_tol=margin_tol, capped=capped)
 
 
 def _kernel_args(column: Column):
@@ -325,24 +442,32 @@ def _result(plan: SimPlan, diag: np.ndarray, wall: float, retries: int,
     status = int(diag[K.D_STATUS])
     stiff = float(diag[K.D_STIFF_RATIO])
     damp = float(diag[K.D_DAMP_RATIO])
-    stable_region = stiff < 1.0 and (plan.method == "imex" or damp < 1.0)
+    stable_region = stiff < 1.0 and (damp < 1.0 if plan.method == "verlet"
+                                     else damp <= DAMPING_RATIO_MAX)
     stable = status == K.STATUS_OK and stable_region
     msg = _STATUS_TEXT[status]
     if status == K.STATUS_OK and not stable_region:
         msg = (f"left the {plan.method} stability region (stiffness ratio {stiff:.3g}, "
-               f"damping ratio {damp:.3g}; both must stay < 1 for verlet, the first for imex)")
+               f"damping ratio {damp:.3g}; verlet needs both < 1, imex the first < 1 and "
+               f"the second <= {DAMPING_RATIO_MAX:.0e})")
     mg = float(diag[K.D_MARGIN_GEOMETRIC])
     mf = float(diag[K.D_MARGIN_FORCE])
     margin = mg if plan.criterion == "geometric" else mf
     sep_t = float(diag[K.D_SEP_TIME_GEOMETRIC if plan.criterion == "geometric"
                        else K.D_SEP_TIME_FORCE])
     amp = plan.drive.amplitude
-    measured = amp > 0 and int(diag[K.D_STEPS]) == plan.n_steps  # the window was reached
+    stop = int(diag[K.D_STOP])
+    completed = status == K.STATUS_OK and stop != K.STOP_ABORTED
+    measured = amp > 0 and completed  # the judged window was reached
     response = complex(diag[K.D_RESPONSE_RE], diag[K.D_RESPONSE_IM]) if measured else None
     t = w = v = e = None
     if rec is not None:
         n_rec, rt, rw, rv, re_ = rec
         t, w, v, e = rt[:n_rec], rw[:n_rec], rv[:n_rec], re_[:n_rec]
+    err = float(diag[K.D_MARGIN_ERROR])
+    converged = bool(diag[K.D_CONVERGED] == 1.0) and stable
+    transient = float(diag[K.D_TRANSIENT_END]) if completed else plan.transient
+    residual = math.exp(-plan.decay_rate * max(transient - plan.ramp_time, 0.0))
     return SimResult(
         separated=bool(margin < 0.0), separation_time=sep_t if sep_t >= 0 else None,
         margin=margin, margin_geometric=mg, margin_force=mf,
@@ -353,8 +478,42 @@ def _result(plan: SimPlan, diag: np.ndarray, wall: float, retries: int,
         max_overlap_fraction=float(diag[K.D_MAX_OVERLAP]),
         min_contact_force=float(diag[K.D_MIN_FORCE]), n_steps=int(diag[K.D_STEPS]),
         dt=plan.dt, method=plan.method, criterion=plan.criterion, start=plan.start,
-        transient=plan.transient, transient_residual=plan.transient_residual,
-        periods=plan.periods, wall_time=wall, retries=retries, t=t, w=w, v=v, energy=e)
+        transient=transient, transient_residual=residual,
+        periods=plan.periods, wall_time=wall, retries=retries, converged=converged,
+        convergence=_convergence_text(plan, diag, stable, msg, margin, err, transient),
+        margin_error=err, margin_tol=plan.margin_tol, decay_rate=plan.decay_rate,
+        t=t, w=w, v=v, energy=e)
+
+
+def _convergence_text(plan: SimPlan, diag: np.ndarray, stable: bool, status: str,
+                      margin: float, err: float, transient: float) -> str:
+    """Why a run is (not) converged, in one short sentence."""
+    tol = plan.margin_tol * max(1.0, abs(margin))
+    stop = int(diag[K.D_STOP])
+    where = f"after {transient:.3g} s ({transient / plan.drive.period:.0f} periods)"
+    if not stable or stop == K.STOP_ABORTED:
+        return f"not converged: the run was not stable ({status})"
+    if transient < 2 * plan.periods * plan.drive.period * (1 - 1e-9):
+        return (f"not converged: the transient ({transient:.3g} s) leaves fewer than two "
+                f"windows of {plan.periods} periods before the judged one to compare with")
+    numbers = f"margin error {err:.2g}, tolerance {tol:.2g}"
+    if diag[K.D_CONVERGED] == 1.0:
+        return f"converged {where}: {numbers}"
+    if plan.decay_rate == 0.0:
+        return (f"not converged: no damping (beta = 0), transients never decay; "
+                f"drift {float(diag[K.D_WINDOW_DRIFT]):.2g} between the last windows")
+    if stop == K.STOP_FAR_SEPARATED:
+        return (f"not converged: far above onset (margin {margin:.3g}), only the verdict is "
+                f"certain ({numbers})")
+    fixed = plan.judge_start - 1 == plan.n_steps - plan.periods * plan.steps_per_period
+    if fixed:
+        why = "the transient was fixed"
+    elif plan.capped:
+        why = f"the cap: {plan.capped}"
+    else:
+        why = (f"the longest run, max({MAX_TRANSIENT_EFOLDS:g} e-folds at "
+               f"{plan.decay_rate:.3g} 1/s, {NONLINEAR_TRANSIENT_PERIODS} periods)")
+    return f"not converged {where}, {why}: {numbers}"
 
 
 def _run_plan(plan: SimPlan, retries: int) -> SimResult:
@@ -369,10 +528,14 @@ def _run_plan(plan: SimPlan, retries: int) -> SimResult:
             np.empty(n_rec)
     else:
         rt, rw, rv, re_ = np.empty(0), np.empty((0, 1)), np.empty((0, 1)), np.empty(0)
+    ring = np.empty((plan.ring_rows, K.N_PERIOD_COLS))
     t0 = time.perf_counter()
-    got = K.run_column(_METHOD_CODE[plan.method], xi, load, damp, two_r, plan.drive.amplitude,
-                       plan.drive.omega, plan.ramp_time, plan.dt, plan.n_steps, plan.judge_start,
-                       plan.resp_start, w, v, plan.rec_every, rt, rw, rv, re_, diag)
+    got = K.run_column_adaptive(
+        _METHOD_CODE[plan.method], xi, load, damp, two_r, plan.drive.amplitude,
+        plan.drive.omega, plan.ramp_time, plan.dt, plan.n_steps, plan.judge_start,
+        plan.resp_start, w, v, plan.rec_every, rt, rw, rv, re_, diag, plan.steps_per_period,
+        plan.min_steps, plan.periods, _CRITERION_CODE[plan.criterion], plan.decay_q,
+        plan.margin_tol, plan.baseline, ring)
     wall = time.perf_counter() - t0
     rec = (got, rt, rw, rv, re_) if plan.rec_every else None
     return _result(plan, diag, wall, retries, rec)
@@ -381,10 +544,15 @@ def _run_plan(plan: SimPlan, retries: int) -> SimResult:
 def _halve(plan: SimPlan) -> SimPlan:
     """The same run with twice the steps per period (auto mode's retry)."""
     spp = plan.steps_per_period * 2
-    tr_steps = (plan.judge_start - 1) * 2
-    n_steps = tr_steps + plan.periods * spp
+    n_steps = plan.n_steps * 2
+    capped = plan.capped
+    fit = math.floor(plan.max_bead_steps / (plan.column.n_beads * spp)) * spp
+    if n_steps > fit >= plan.min_steps * 2:  # the retry's longer run respects the budget
+        n_steps = fit
+        capped = f"the budget max_bead_steps = {plan.max_bead_steps:.3g} at the halved step"
     return SimPlan(**{**plan.__dict__, "dt": plan.dt / 2, "steps_per_period": spp,
-                      "n_steps": n_steps, "judge_start": tr_steps + 1,
+                      "n_steps": n_steps, "min_steps": plan.min_steps * 2, "capped": capped,
+                      "judge_start": (plan.judge_start - 1) * 2 + 1,
                       "resp_start": n_steps - plan.periods * spp + 1,
                       "rec_every": plan.rec_every * 2 if plan.rec_every else 0})
 
@@ -394,7 +562,7 @@ def _finish(plan: SimPlan, res: SimResult, rerun) -> SimResult:
     retries = 0
     while not res.stable and not plan.user_dt and retries < MAX_RETRIES:
         finer = _halve(plan)
-        if finer.n_steps * plan.column.n_beads > plan.max_bead_steps:
+        if finer.min_steps * plan.column.n_beads > plan.max_bead_steps:
             break  # the retries respect the budget too
         retries += 1
         plan = finer
@@ -409,7 +577,8 @@ def _finish(plan: SimPlan, res: SimResult, rerun) -> SimResult:
 def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "auto",
              dt: float | None = None, criterion: str = "geometric", start: str = "linear",
              record: int | None = None, transient: float | None = None,
-             max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS) -> SimResult:
+             max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS,
+             margin_tol: float = DEFAULT_MARGIN_TOL) -> SimResult:
     """Simulate the nonlinear, dissipative bead column under a table drive.
 
     Parameters
@@ -442,19 +611,41 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
     record : int, optional
         Record w, v and the excess energy this many times per period (None: no record).
     transient : float, optional
-        Seconds integrated before judging; default: ``TRANSIENT_EFOLDS`` e-folds of the
-        slowest mode's decay rate omega_1² beta / (3 kappa), between 2 and 200 periods.
+        Seconds integrated before judging, rounded up to whole periods; the run then has
+        exactly this length. Default: adaptive. The run integrates at least
+        ``MIN_TRANSIENT_PERIODS`` (and one judged window) before the judged window, then
+        period by period until the judged margin has converged to ``margin_tol`` (see
+        ``SimResult.margin_error``), at most ``MAX_TRANSIENT_EFOLDS`` e-folds of the
+        slowest decay rate of the damped linearised column (exact, over- and underdamped
+        modes: ``shakenv.linear.slowest_decay_rate``), at most ``MAX_TRANSIENT_PERIODS``
+        periods and within ``max_bead_steps``. It also stops once the column is far above
+        onset (margin < -1), where only the verdict is meaningful. At beta = 0 nothing
+        decays: the shortest run, reported not converged.
     max_bead_steps : float
-        Budget on steps x beads; a scene estimated above it is refused up front with the
-        estimate in the message.
+        Budget on steps x beads; a scene whose shortest run exceeds it is refused up front
+        with the estimate in the message; the adaptive transient stays within it.
+    margin_tol : float
+        Tolerance of the judged margin (> 0; margin units, relative below margin -1):
+        ``SimResult.converged`` says whether the run met it, ``convergence`` why not.
 
     Returns
     -------
     SimResult
+
+    Raises
+    ------
+    ValueError
+        A bad option (named, with the allowed range), a scene over the budget, or a beta
+        outside the simulator's validity range (``DAMPING_RATIO_MAX``: dt lambda_max
+        <= 1e5 for the implicit damping step; ~4e5 m²/s on the paper's column).
+    TypeError
+        A column or drive of the wrong type, or a bool or str where a number belongs
+        (the exception is also a ValueError).
     """
     plan = plan_simulation(column, drive, periods=periods, method=method, dt=dt,
                            criterion=criterion, start=start, record=record,
-                           transient=transient, max_bead_steps=max_bead_steps)
+                           transient=transient, max_bead_steps=max_bead_steps,
+                           margin_tol=margin_tol)
     res = _run_plan(plan, 0)
     return _finish(plan, res, _run_plan)
 
@@ -485,7 +676,7 @@ def simulate_batch(columns, drives, **options) -> list[SimResult]:
     if "record" in options and options["record"] is not None:
         raise ValueError("record is not supported by simulate_batch; use simulate")
     unknown = set(options) - {"periods", "method", "dt", "criterion", "start", "transient",
-                              "max_bead_steps", "record"}
+                              "max_bead_steps", "record", "margin_tol"}
     if unknown:
         raise ValueError(f"unknown option(s) for simulate_batch: {', '.join(sorted(unknown))}")
     if not drives:
@@ -505,8 +696,9 @@ def _run_batch_plans(plans: list[SimPlan]) -> list[SimResult]:
     n_beads = np.empty(b, dtype=np.int64)
     two_r = np.empty(b)
     method = np.empty(b, dtype=np.int64)
-    amp, omega, ramp, dts = (np.empty(b) for _ in range(4))
-    n_steps, judge, resp = (np.empty(b, dtype=np.int64) for _ in range(3))
+    amp, omega, ramp, dts, q, tol = (np.empty(b) for _ in range(6))
+    n_steps, judge, resp, spp, min_steps, window, crit, baseline, rows = (
+        np.empty(b, dtype=np.int64) for _ in range(9))
     for i, p in enumerate(plans):
         n = p.column.n_beads
         x_, l_, d_, tr = _kernel_args(p.column)
@@ -516,10 +708,13 @@ def _run_batch_plans(plans: list[SimPlan]) -> list[SimResult]:
         method[i] = _METHOD_CODE[p.method]
         amp[i], omega[i], ramp[i], dts[i] = p.drive.amplitude, p.drive.omega, p.ramp_time, p.dt
         n_steps[i], judge[i], resp[i] = p.n_steps, p.judge_start, p.resp_start
+        spp[i], min_steps[i], window[i] = p.steps_per_period, p.min_steps, p.periods
+        crit[i], q[i], tol[i] = _CRITERION_CODE[p.criterion], p.decay_q, p.margin_tol
+        baseline[i], rows[i] = p.baseline, p.ring_rows
     diag = np.zeros((b, K.N_DIAG))
     t0 = time.perf_counter()
     K.run_batch(method, n_beads, xi, load, damp, two_r, amp, omega, ramp, dts, n_steps, judge,
-                resp, w, v, diag)
+                resp, w, v, diag, spp, min_steps, window, crit, q, tol, baseline, rows)
     wall = (time.perf_counter() - t0) / b  # amortised per run
     out = []
     for i, p in enumerate(plans):

@@ -54,7 +54,7 @@ def test_beta_zero_is_allowed():
 
 
 def test_unrepresentable_derived_quantities_are_rejected():
-    with pytest.raises(ValueError, match="hertz_constant|static compressions"):
+    with pytest.raises(ValueError, match="hertz_constant|static compressions|static overlap"):
         Column(kappa=1e300, length=1e-100)
 
 

@@ -638,6 +638,11 @@ def test_fuzz_finite_or_valueerror(n_beads, beta, kappa, length, gamma, omega, m
     assert all(m.startswith("simulation unstable") for m in msgs), msgs
     assert bool(msgs) == (not res.stable), (msgs, res.status)
     fields = _numeric_fields(res)
+    # margin_error is inf where it cannot be estimated (documented), never NaN, and then
+    # the run does not claim convergence
+    assert not math.isnan(fields.pop("margin_error"))
+    assert res.converged == (res.margin_error <= res.margin_tol * max(1.0, abs(res.margin))
+                             and res.stable), res.convergence
     bad = {k: v for k, v in fields.items() if not math.isfinite(v)}
     assert not bad, (col.describe(), drive, res.status, bad)
     # the response is measured only over a completed judged window (documented: None
@@ -654,17 +659,21 @@ def test_fuzz_finite_or_valueerror(n_beads, beta, kappa, length, gamma, omega, m
 def test_aborted_run_reports_finite_margins():
     """Found by the fuzz test above. An elastic bead on a soft contact (N = 1, L = 1 m,
     kappa = 1e3, beta = 0) driven at Gamma = 1, w0 = 1 rad/s (A0 = 9.81 m) bounces ever
-    higher during the default 200-period transient of a rest start, until its overlap
-    exceeds its diameter (physical: Hertz breaks down there). The run stops before the
-    judged window. Reporting that as stable=False with a warning is right; reporting
+    higher during a 200-period transient of a rest start (the default before the adaptive
+    transient, which runs an undamped column for the shortest time only), until its
+    overlap exceeds its diameter (physical: Hertz breaks down there). The run stops before
+    the judged window. Reporting that as stable=False with a warning is right; reporting
     margin = inf and separated = False ("holds, infinitely far from separation") is not:
     a bisection on the margin would take it for a drive below threshold."""
     col = Column(n_beads=1, length=1.0, kappa=1000.0, beta=0.0)
     drive = Drive.from_froude(1.0, 1.0, col.gravity)
     with pytest.warns(RuntimeWarning, match="unstable"):
-        res = simulate(col, drive, start="rest", periods=1)
+        res = simulate(col, drive, start="rest", periods=1, transient=200 * drive.period)
     assert not res.stable and "passed" in res.status
-    bad = {k: v for k, v in _numeric_fields(res).items() if not math.isfinite(v)}
+    assert not res.converged and "not stable" in res.convergence
+    fields = _numeric_fields(res)
+    assert fields.pop("margin_error") == math.inf  # documented: no estimate, not NaN
+    bad = {k: v for k, v in fields.items() if not math.isfinite(v)}
     assert not bad, bad
 
 
@@ -867,5 +876,7 @@ def test_fuzz_paper_like_invariants(n_beads, gamma, omega, beta):
         return
     assert res.stable, res.status
     assert res.min_contact_force >= 0.0 and res.max_overlap_fraction < 1.0
-    for name, val in _numeric_fields(res).items():
+    fields = _numeric_fields(res)
+    assert not math.isnan(fields.pop("margin_error"))  # inf: no estimate (beta = 0, ...)
+    for name, val in fields.items():
         assert math.isfinite(val), name
