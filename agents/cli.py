@@ -35,10 +35,12 @@ def _add_demo(sub) -> None:
     def run(args) -> int:
         from pathlib import Path
 
+        from analysis.cli import check_output_dir
         from analysis.figures import write_figures
         from analysis.report import critical_table, theory_table
         from shakenv import Column
 
+        check_output_dir(args.out)
         col = Column.paper()
         print("## Continuum theory, paper's scene\n")
         print(theory_table(col))
@@ -111,7 +113,9 @@ def _add_train(sub) -> None:
 
     def run(args) -> int:
         from agents.sb3_agents import train
+        from analysis.cli import check_output_dir
 
+        check_output_dir(args.out)
         res = train(args.algo, out_dir=args.out, timesteps=args.timesteps,
                     env_kwargs=args.env_kwargs, seed=args.seed, n_envs=args.n_envs,
                     resume=args.resume, tensorboard=args.tensorboard,
@@ -174,8 +178,11 @@ def _add_evaluate(sub) -> None:
         from dataclasses import replace
 
         from agents.evaluate import TEST_COLUMN_SEED, evaluate_agents, write_outputs
+        from analysis.cli import check_output_dir
         from analysis.score import MinimumGrid
 
+        check_output_dir(args.out)
+        check_output_dir(args.cache_dir, "--cache-dir")
         grid = MinimumGrid()
         for field, value in (("n_dense", args.grid_dense), ("n_coarse", args.grid_coarse),
                              ("n_second", args.grid_second)):
@@ -200,6 +207,39 @@ def _add_evaluate(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that mean a user mistake (not a bug): reported in one line.
+
+    ValueError (bad values, also ParameterTypeError and JSON decoding), OSError (missing
+    files, output paths under a regular file or without permission), ImportError (an
+    optional dependency not installed), YAML syntax errors and SQLite errors on a store.
+    A TypeError or anything else is a bug and keeps its traceback.
+    """
+    import sqlite3
+
+    errors: list[type[BaseException]] = [ValueError, OSError, ImportError, sqlite3.Error]
+    try:
+        import yaml
+
+        errors.append(yaml.YAMLError)
+    except ImportError:
+        pass
+    return tuple(errors)
+
+
+def _one_line(exc: BaseException) -> str:
+    """The exception's message on one line (YAML errors span several)."""
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        text = f"{exc.strerror}: {exc.filename}"
+        if exc.filename2 is not None:
+            text += f" -> {exc.filename2}"
+    else:
+        text = str(exc) or type(exc).__name__
+    if isinstance(exc, ImportError) and not str(exc):
+        text = f"missing module {exc.name}"
+    return " ".join(text.split())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -208,10 +248,22 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         rc = args.func(args)
-    except ValueError as exc:  # bad user input: one clear line, no traceback
-        print(f"shakenv {args.command}: error: {exc}", file=sys.stderr)
+    except _user_errors() as exc:  # bad user input: one clear line, no traceback
+        _error_line(args.command, _one_line(exc))
         return 2
+    except KeyboardInterrupt:
+        _error_line(args.command, "interrupted")
+        return 130
     return int(rc or 0)
+
+
+def _error_line(command: str, text: str) -> None:
+    """Close any progress bar first, so that the message starts a line of its own."""
+    from analysis.progress import close_all
+
+    close_all()
+    sys.stdout.flush()
+    print(f"shakenv {command}: error: {text}", file=sys.stderr)
 
 
 if __name__ == "__main__":

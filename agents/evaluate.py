@@ -219,9 +219,8 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     progress : bool
         Progress bars.
     """
-    from tqdm.auto import tqdm
-
     from agents.sb3_agents import build_env_kwargs
+    from analysis.progress import progress_bar
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes!r}")
@@ -238,8 +237,8 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     columns = {name: column_set(name, n_columns, column_seed) for name in column_sets}
     minima: dict[tuple[str, int], SimulatedMinimum] = {}
     for name, cols in columns.items():
-        for j, col in enumerate(tqdm(cols, desc=f"simulated minima ({name})",
-                                     disable=not progress)):
+        for j, col in enumerate(progress_bar(cols, desc=f"simulated minima ({name})",
+                                             enabled=progress)):
             minima[(name, j)] = simulated_minimum(
                 col, omega_range=env.omega_range, criterion=crit, sim_options=env.sim_options,
                 grid=grid, cache_dir=cache_dir, progress=False)
@@ -249,7 +248,7 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
         for name, cols in columns.items():
             items = []
             n_total = len(cols) * episodes
-            bar = tqdm(total=n_total, desc=f"{aname} on {name}", disable=not progress)
+            bar = progress_bar(total=n_total, desc=f"{aname} on {name}", enabled=progress)
             t0 = time.perf_counter()
             for j, col in enumerate(cols):
                 m = minima[(name, j)]

@@ -41,6 +41,7 @@ leaderboard's test columns (``agents.evaluate.TEST_COLUMN_SEED``, 20000).
 from __future__ import annotations
 
 import ast
+import dataclasses
 import json
 import math
 import os
@@ -295,9 +296,18 @@ def load_hyperparams(algo: str, path: str | Path | None = None,
         raise ValueError(f"unknown algorithm {algo!r}; choose from {list(ALGOS)}")
     path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
     with open(path) as fh:
-        data = yaml.safe_load(fh) or {}
+        try:
+            data = yaml.safe_load(fh) or {}
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path} is not valid YAML: {' '.join(str(exc).split())}"
+                             ) from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a mapping of env ids to hyperparameters, got "
+                         f"{type(data).__name__}")
     if env_id not in data:
         raise ValueError(f"{path} has no block for {env_id!r} (found {sorted(data)})")
+    if not isinstance(data[env_id], dict):
+        raise ValueError(f"{path}: the block {env_id!r} must be a mapping of hyperparameters")
     block = dict(data[env_id])
     schema = _ALGO_KEYS[algo]
     unknown = set(block) - set(schema) - _META_KEYS
@@ -328,14 +338,21 @@ def build_env_kwargs(raw: dict[str, Any] | None = None, *, defaults: bool = True
     ``ColumnDistribution`` fields; lists become tuples. A ``column`` replaces the default
     distribution. Returns new objects; ``raw`` is not changed.
     """
+    if raw is not None and not isinstance(raw, dict):
+        raise ValueError(f"env kwargs must be a JSON object (a dict), got {type(raw).__name__}")
     raw = dict(raw or {})
+    _check_keys("env kwargs", raw, _env_arguments())
     kw: dict[str, Any] = dict(DEFAULT_ENV_KWARGS) if defaults else {}
     if "column" in raw:
         kw.pop("column_distribution", None)
     kw.update(raw)
     if isinstance(kw.get("column"), dict):
+        _check_keys("env kwargs: column", kw["column"],
+                    [f.name for f in dataclasses.fields(Column)])
         kw["column"] = Column(**kw["column"])
     if isinstance(kw.get("column_distribution"), dict):
+        _check_keys("env kwargs: column_distribution", kw["column_distribution"],
+                    [f.name for f in dataclasses.fields(ColumnDistribution)])
         kw["column_distribution"] = ColumnDistribution(
             **{k: tuple(v) if isinstance(v, list) else v
                for k, v in kw["column_distribution"].items()})
@@ -344,6 +361,20 @@ def build_env_kwargs(raw: dict[str, Any] | None = None, *, defaults: bool = True
             kw[key] = tuple(kw[key])
     kw.pop("render_mode", None)
     return kw
+
+
+def _env_arguments() -> list[str]:
+    """The keyword arguments of ``BeadColumnEnv`` (render_mode aside)."""
+    import inspect
+
+    params = inspect.signature(BeadColumnEnv.__init__).parameters
+    return [n for n in params if n not in ("self", "render_mode")]
+
+
+def _check_keys(where: str, given: dict, allowed) -> None:
+    unknown = sorted(set(given) - set(allowed), key=str)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
 
 
 def _distribution(env_kwargs: dict[str, Any]) -> ColumnDistribution | None:

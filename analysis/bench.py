@@ -199,14 +199,14 @@ def bench_sim(quick: bool = False, progress: bool = True) -> str:
     is exact to O(strain) ~ 1e-5, far below the 1e-3 target: every method is scored
     against 1 / |W_N| of ``shakenv.linear_response``.
     """
-    from tqdm.auto import tqdm
+    from analysis.progress import progress_bar
 
     lines = [f"Machine: {machine_line()}", ""]
     sizes = (10, 60, 500) if quick else (10, 60, 500, 5000)
     lines += ["Throughput (million bead-steps per second, dt = 0.5 x stability limit, "
               "JIT warm, best of 3)", "",
               "| N | verlet | imex |", "|---:|---:|---:|"]
-    for n in tqdm(sizes, desc="throughput", disable=not progress):
+    for n in progress_bar(sizes, desc="throughput", enabled=progress):
         col = Column.paper(n_beads=n)
         steps = int(max(200, (2e5 if quick else 2e6) / n))
         tv = _throughput(col, "verlet", steps)
@@ -232,7 +232,8 @@ def bench_sim(quick: bool = False, progress: bool = True) -> str:
     for m in (("Radau", "LSODA") if quick else SCIPY_METHODS):
         solvers.append((f"scipy {m}", rtols,
                         lambda s, m=m: scipy_response(col, drive, m, s)))
-    for name, settings, solve in tqdm(solvers, desc="time to accuracy", disable=not progress):
+    for name, settings, solve in progress_bar(solvers, desc="time to accuracy",
+                                              enabled=progress):
         solve(settings[0]) if name.startswith("shakenv") else None  # JIT warm-up
         _, hit = _time_to_accuracy(solve, settings, ref, target)
         results.append((name, hit))

@@ -68,7 +68,7 @@ def bench_env(quick: bool = False, progress: bool = True) -> str:
     str
         A Markdown table with a machine line.
     """
-    from tqdm.auto import tqdm
+    from analysis.progress import progress_bar
 
     n_pool = 32 if quick else 128
     pool = np.random.default_rng(2024).uniform(-1, 1, (n_pool, 2)).astype(np.float32)
@@ -79,12 +79,12 @@ def bench_env(quick: bool = False, progress: bool = True) -> str:
              "model time/step (ms) | simulated | vs single nonlinear |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     base = None
-    for model in tqdm(MODELS, desc="single env", disable=not progress):
+    for model in progress_bar(MODELS, desc="single env", enabled=progress):
         wall, mt, n_sim = _time_single(model, pool)
         base = wall if model == "nonlinear" else base
         lines.append(f"| single | {model} | 1 | {n_pool} | {wall:.3f} | {n_pool / wall:,.1f} | "
                      f"{mt / n_pool * 1e3:.3g} | {n_sim}/{n_pool} | {base / wall:.1f}x |")
-    for n in tqdm(VECTOR_SIZES, desc="vector env", disable=not progress):
+    for n in progress_bar(VECTOR_SIZES, desc="vector env", enabled=progress):
         wall = _time_vector(n, pool.reshape(n_pool // n, n, 2))
         lines.append(f"| vector (batched) | nonlinear | {n} | {n_pool} | {wall:.3f} | "
                      f"{n_pool / wall:,.1f} | | {n_pool}/{n_pool} | {base / wall:.1f}x |")

@@ -8,10 +8,35 @@ built in ``agents.cli`` (the top layer), so that every layer registers its own c
 from __future__ import annotations
 
 import argparse
+import sys
 
 from shakenv import Column
 
-__all__ = ["add_commands", "add_column_options", "column_from_args"]
+__all__ = ["add_commands", "add_column_options", "check_output_dir", "column_from_args"]
+
+#: Most frequencies of ``shakenv theory``'s grid (a table of 100k rows is already a file).
+MAX_THEORY_POINTS = 100_000
+#: Most frequencies of one ``shakenv critical`` call.
+MAX_CRITICAL_OMEGAS = 1000
+
+
+def check_output_dir(path, option: str = "--out"):
+    """Refuse (ValueError) an output folder that cannot be created or written, before any
+    work: a component that is a regular file, or a folder without write permission."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    probe = p
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise ValueError(f"{option} {p}: {probe} is a file, not a folder")
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{option} {p}: no permission to write in {probe}")
+    return p
 
 
 def add_column_options(p: argparse.ArgumentParser) -> None:
@@ -67,8 +92,9 @@ def add_cmd_theory(sub: argparse._SubParsersAction) -> None:
         if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi):
             raise ValueError(f"need 0 <= --omega-min < --omega-max (finite, rad/s), got "
                              f"{lo!r} and {hi!r}")
-        if n < 2:
-            raise ValueError(f"--points must be an integer >= 2, got {n!r}")
+        if not 2 <= n <= MAX_THEORY_POINTS:
+            raise ValueError(f"--points must be an integer >= 2 and <= {MAX_THEORY_POINTS}, "
+                             f"got {n!r}")
         grid = theory_grid_table(column, np.linspace(lo, hi, n), csv=args.csv)
         summary = theory_table(column)
         if args.csv:
@@ -97,6 +123,7 @@ def add_cmd_figures(sub: argparse._SubParsersAction) -> None:
     def run(args: argparse.Namespace) -> int:
         from analysis.figures import write_figures
 
+        check_output_dir(args.out)
         for path in write_figures(args.out, args.only, progress=not args.no_progress):
             print(path)
         return 0
@@ -121,6 +148,8 @@ def add_cmd_bench(sub: argparse._SubParsersAction) -> None:
                    help="drive frequency for 'critical' in rad/s (default 120)")
 
     def run(args: argparse.Namespace) -> int:
+        if args.which == "work-precision":
+            check_output_dir(args.out)
         if args.which == "sim":
             from analysis.bench import bench_sim
 
@@ -163,15 +192,22 @@ def add_cmd_critical(sub: argparse._SubParsersAction) -> None:
         from analysis.critical import critical_curve
 
         col = column_from_args(args)
+        if len(args.omega) > MAX_CRITICAL_OMEGAS:
+            raise ValueError(f"--omega takes at most {MAX_CRITICAL_OMEGAS} frequencies, got "
+                             f"{len(args.omega)}")
         res = critical_curve(col, args.omega, rtol=args.rtol, criterion=args.criterion,
                              model=args.model, search=args.search)
-        print("| omega (rad/s) | Gamma_c | A0 (m) | model | error bound | simulations | "
-              "wall (s) |")
-        print("|---:|---:|---:|---|---:|---:|---:|")
+        print("| omega (rad/s) | Gamma_c | A0 (m) | model | error bound | converged | "
+              "simulations | wall (s) |")
+        print("|---:|---:|---:|---|---:|---|---:|---:|")
         for r in res:
-            print(f"| {r.omega:g} | {r.gamma:.5f} | {r.amplitude:.4e} | {r.model} | "
-                  f"{r.error_bound:.1e} | {r.n_simulations} | {r.wall_time:.2f} |")
-        return 0
+            print(f"| {r.omega:g} | {r.gamma:.5g} | {r.amplitude:.4e} | {r.model} | "
+                  f"{r.error_bound:.1e} | {'yes' if r.converged else 'no'} | "
+                  f"{r.n_simulations} | {r.wall_time:.2f} |")
+        failed = [r for r in res if not r.converged]
+        for r in failed:  # the reason, one line each, after the table
+            print(f"omega = {r.omega:g} rad/s: {r.message}", file=sys.stderr)
+        return 1 if failed else 0
 
     p.set_defaults(func=run)
 

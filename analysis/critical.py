@@ -25,12 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
-from tqdm.auto import tqdm
 
+from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv.column import ParameterTypeError, check_positive, show
+from shakenv.column import ParameterTypeError, check_positive
 from shakenv.continuum import inverse_response as continuum_inverse_response
 from shakenv.linear import check_omega, eigenfrequencies
+from shakenv.simulate import check_options
 
 __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
            "model_error_bounds", "MODELS", "SEARCHES"]
@@ -72,15 +73,19 @@ class CriticalResult:
     wall_time : float
         Wall-clock time of the whole search (s).
     converged : bool
-        The bracket met rtol and every run was stable.
+        Nonlinear model: the error bound is below rtol, every run was stable and converged
+        where it mattered (see ``critical_froude``). Linear and continuum: the answer is
+        finite and at most max_gamma (``error_bound`` says how good it is).
     model : str
         The model that answered ("nonlinear", "linear" or "continuum").
     criterion : str
         "geometric" or "force".
     error_bound : float
         Relative error bound of ``gamma``: the bracket width (A+ - A-) / A+ for the
-        nonlinear model (the model's own threshold lies inside), the derived bound of
-        ``model_error_bounds`` against the nonlinear onset for linear and continuum.
+        nonlinear model (the model's own threshold lies inside), widened where a bracket
+        end's margin is uncertain by its margin error over the margin's slope; the derived
+        bound of ``model_error_bounds`` against the nonlinear onset for linear and
+        continuum.
     search : str
         "brent", "bisect" or "none".
     omega : float
@@ -174,12 +179,9 @@ def model_error_bounds(column: Column, omega: float, criterion: str = "geometric
 
 
 def _check_options(sim_options: dict | None) -> dict:
-    opts = dict(sim_options or {})
-    unknown = set(opts) - _SIM_OPTIONS
-    if unknown:
-        raise ValueError(f"unknown simulation option(s) {sorted(unknown)}; allowed: "
-                         f"{sorted(_SIM_OPTIONS)}")
-    return opts
+    """Names, types and ranges of the simulate options, checked before any run."""
+    return check_options(sim_options, where="simulation option",
+                         allowed=tuple(sorted(_SIM_OPTIONS)))
 
 
 class _BracketClosed(Exception):
@@ -344,8 +346,10 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         the runs at the bracket ends judged their margins well enough for it (their
         ``SimResult.margin_error``) and every run below the bracket holds beyond its margin
         error; ``message`` says which condition failed. For ``model="linear"`` or
-        ``"continuum"`` it is True when the derived bound against the nonlinear onset
-        (``model_error_bounds``) is below rtol. A search in a multistable or chaotic regime
+        ``"continuum"`` it is True unless Gamma is beyond ``max_gamma`` (where the
+        nonlinear search gives up too) or not finite: the value is exact for that model,
+        ``error_bound`` (``model_error_bounds``) says how far it may be from the nonlinear
+        onset. A search in a multistable or chaotic regime
         (beads flying, Gamma >~ 1) finds a sign change of the margin; where runs below it
         do not converge it says so, but it cannot rule out separating windows it never
         probed.
@@ -384,17 +388,17 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                    else linear_threshold(column, omega))
             amp = gam * amp_of
             bound = bounds[chosen]
-            ok = bool(bound <= rtol and gam <= max_gamma and math.isfinite(amp))
+            # the model's value is exact for the model; not "converged" where the nonlinear
+            # search would give up too (beyond max_gamma) or where it is not a number
+            ok = bool(math.isfinite(amp) and gam <= max_gamma and math.isfinite(bound))
             if model == "auto":
                 why = f"auto: {chosen} model, bound {bound:.2g} <= rtol {rtol:g}"
-            elif ok:
-                why = f"{chosen} model: bound {bound:.2g} <= rtol {rtol:g}"
-            elif gam > max_gamma:
-                why = (f"{chosen} model: Gamma = {gam:.3g} exceeds max_gamma = {max_gamma:g}; "
-                       f"not an estimate of the onset (bound {bound:.2g})")
+            elif not ok:
+                why = (f"{chosen} model: Gamma = {gam:.3g} is beyond max_gamma = {max_gamma:g} "
+                       f"(bound {bound:.2g}): not an estimate of the onset")
             else:
-                why = (f"{chosen} model: its bound against the nonlinear onset, {bound:.2g}, "
-                       f"exceeds rtol {rtol:g}")
+                why = (f"{chosen} model, bound {bound:.2g} against the nonlinear onset"
+                       + (f" (above rtol {rtol:g})" if bound > rtol else ""))
             return CriticalResult(gamma=gam, amplitude=amp, bracket=(amp, amp),
                                   n_simulations=0, simulated_time=0.0,
                                   wall_time=time.perf_counter() - t0, converged=ok,
@@ -402,7 +406,8 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                                   error_bound=bound, search="none", omega=omega,
                                   message=why)
 
-    bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="sim", leave=False) if progress else None
+    bar = progress_bar(desc=f"Gamma_c at {omega:g} rad/s", unit="sim", leave=False,
+                       enabled=progress)
     try:
         if margin_function is None:
             def margin_function(amp: float) -> tuple:
@@ -530,7 +535,7 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
                       else (os.cpu_count() or 1))
     kw.pop("progress", None)
     out: list[CriticalResult | None] = [None] * om.size
-    bar = tqdm(total=om.size, desc="critical curve", unit="omega", disable=not progress)
+    bar = progress_bar(total=om.size, desc="critical curve", unit="omega", enabled=progress)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futs = {pool.submit(critical_froude, column, float(w), **kw): i
                 for i, w in enumerate(om)}

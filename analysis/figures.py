@@ -24,10 +24,10 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
-from tqdm import tqdm
 
 from analysis import theory
 from analysis.fig1 import make_fig1
+from analysis.progress import progress_bar
 from shakenv.column import Column
 
 __all__ = ["FIGURES", "make_fig1", "make_fig2", "make_fig3", "make_fig4", "write_figures"]
@@ -81,7 +81,7 @@ def make_fig2(column: Column | None = None, progress: bool = False) -> Figure:
 
 def _omega_max_curve(column: Column, betas: np.ndarray, progress: bool, desc: str) -> np.ndarray:
     """w_max (rad/s) for each beta; ``theory.omega_max`` caches each value."""
-    it = tqdm(betas, desc=desc, leave=False, disable=not progress)
+    it = progress_bar(betas, desc=desc, leave=False, enabled=progress)
     return np.array([theory.omega_max(column.replace(beta=float(b))) for b in it])
 
 
@@ -177,7 +177,7 @@ def write_figures(out_dir: str | Path, names: Iterable[str] | None = None,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    for name in tqdm(chosen, desc="figures", disable=not progress):
+    for name in progress_bar(chosen, desc="figures", enabled=progress):
         fig = FIGURES[name](progress=progress)
         for ext in ("png", "pdf"):
             path = out / f"{name}.{ext}"

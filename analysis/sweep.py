@@ -100,19 +100,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 import shakenv
 from analysis.critical import MODELS, SEARCHES, _check_options, critical_froude
+from analysis.progress import progress_bar
 from shakenv import Column
-from shakenv.column import check_finite
+from shakenv.column import MAX_BEADS, check_finite, check_int, show
 
 try:
     import fcntl
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None
 
-__all__ = ["AXES", "EXECUTORS", "StoreLockedError", "SweepSpec", "SweepSummary",
+__all__ = ["AXES", "EXECUTORS", "StoreLockedError", "SweepSpec", "SweepSummary", "check_store",
            "add_cmd_sweep", "load_results", "point_id", "run_sweep", "spec_from_args",
            "sweep_figures"]
 
@@ -139,22 +139,15 @@ def _axis_value(name: str, i: int, v: Any) -> Any:
         if v not in CRITERIA:
             raise ValueError(f"{where} must be one of {CRITERIA}, got {v!r}")
         return v
-    if name == "n_beads":
-        if isinstance(v, str):
-            with contextlib.suppress(ValueError):
-                v = int(v)
-        ok = not isinstance(v, bool) and (
-            isinstance(v, int | np.integer)
-            or (isinstance(v, float) and math.isfinite(v) and v == int(v)))
-        if not ok or int(v) < 1:
-            raise ValueError(f"{where} must be an integer >= 1, got {v!r}")
-        return int(v)
-    if isinstance(v, bool):
-        raise ValueError(f"{where} must be a finite real number, got {v!r}")
-    try:  # YAML 1.1 reads "1e-3" as a string; accept numeric strings
-        x = check_finite(name, float(v) if isinstance(v, str) else v)
-    except ValueError:
-        raise ValueError(f"{where} must be a finite real number, got {v!r}") from None
+    if name == "n_beads":  # the library's one rule: no bool, no str (see from_dict)
+        try:
+            return check_int(where, v, minimum=1, maximum=MAX_BEADS)
+        except ValueError as exc:
+            raise type(exc)(str(exc)) from None
+    try:
+        x = check_finite(name, v)
+    except ValueError as exc:
+        raise type(exc)(f"{where} must be a finite real number, got {show(v)}") from None
     rules = {"omega": (False, "rad/s"), "beta": (True, "m²/s"), "kappa": (False, "m²/s²"),
              "length": (False, "m")}
     allow_zero, unit = rules[name]
@@ -162,6 +155,42 @@ def _axis_value(name: str, i: int, v: Any) -> Any:
         raise ValueError(f"{where} must be finite and {'>= 0' if allow_zero else '> 0'} "
                          f"{unit}, got {v!r}")
     return x
+
+
+_NUMERIC_OPTIONS = ("periods", "dt", "transient", "max_bead_steps", "margin_tol")
+
+
+def _number(v: Any) -> Any:
+    """A numeric string of a spec file as a number (YAML 1.1 reads 1e-3 as a string); other
+    values unchanged (the constructor refuses strings where numbers belong)."""
+    if isinstance(v, str):
+        try:
+            x = float(v)
+        except ValueError:
+            return v
+        return int(x) if x.is_integer() and "." not in v and "e" not in v.lower() else x
+    return v
+
+
+def _numbers_from_text(d: Mapping[str, Any]) -> dict[str, Any]:
+    """The file layer's conversion of numeric strings, for the numeric fields only."""
+    out = dict(d)
+    for k, v in d.items():
+        if k in AXES and k != "criterion":
+            if isinstance(v, Mapping):
+                out[k] = {kk: _number(vv) if kk != "spacing" else vv for kk, vv in v.items()}
+            elif isinstance(v, list | tuple):
+                out[k] = [_number(x) for x in v]
+            else:
+                out[k] = _number(v)
+        elif k in ("gravity", "rtol", "max_gamma"):
+            out[k] = _number(v)
+        elif k == "sim_options" and isinstance(v, Mapping):
+            out[k] = {kk: _number(vv) if kk in _NUMERIC_OPTIONS else vv for kk, vv in v.items()}
+        elif k == "points" and isinstance(v, list):
+            out[k] = [{kk: _number(vv) if kk != "criterion" else vv for kk, vv in p.items()}
+                      if isinstance(p, Mapping) else p for p in v]
+    return out
 
 
 def _as_tuple(v: Any) -> tuple:
@@ -258,12 +287,12 @@ class SweepSpec:
             if len(set(lengths.values())) > 1:
                 raise ValueError("sweep spec: with layout 'list' every axis must have the same "
                                  f"length or length 1, got lengths {lengths}")
-        grav = check_finite("gravity", self.gravity)
+        grav = check_finite("sweep spec: gravity", self.gravity)
         if grav <= 0:
             raise ValueError(f"sweep spec: gravity must be finite and > 0 m/s², "
                              f"got {self.gravity!r}")
         object.__setattr__(self, "gravity", grav)
-        rtol = check_finite("rtol", float(self.rtol) if isinstance(self.rtol, str) else self.rtol)
+        rtol = check_finite("sweep spec: rtol", self.rtol)
         if not 0 < rtol < 1:
             raise ValueError(f"sweep spec: rtol must lie in (0, 1), got {self.rtol!r}")
         object.__setattr__(self, "rtol", rtol)
@@ -272,23 +301,17 @@ class SweepSpec:
         if self.search not in SEARCHES:
             raise ValueError(f"sweep spec: search must be one of {SEARCHES}, "
                              f"got {self.search!r}")
-        mg = check_finite("max_gamma", float(self.max_gamma) if isinstance(self.max_gamma, str)
-                          else self.max_gamma)
+        mg = check_finite("sweep spec: max_gamma", self.max_gamma)
         if mg <= 0:
             raise ValueError(f"sweep spec: max_gamma must be finite and > 0, "
                              f"got {self.max_gamma!r}")
         object.__setattr__(self, "max_gamma", mg)
         opts = (dict(self.sim_options) if isinstance(self.sim_options, Mapping)
                 else dict(tuple(kv) for kv in self.sim_options))
-        try:
-            _check_options(opts)
+        try:  # names, types and ranges (dt > 0, periods >= 1, ...), before any store
+            opts = _check_options(opts)
         except ValueError as exc:
-            raise ValueError(f"sweep spec: sim_options: {exc}") from None
-        for k, v in opts.items():
-            if not (v is None or isinstance(v, str | int | float)) or (
-                    isinstance(v, float) and not math.isfinite(v)):
-                raise ValueError(f"sweep spec: sim_options[{k!r}] must be a finite number, a "
-                                 f"string or null, got {v!r}")
+            raise type(exc)(f"sweep spec: sim_options: {exc}") from None
         object.__setattr__(self, "sim_options", tuple(sorted(opts.items())))
         points = self._param_points()
         ids = [point_id(p) for p in points]
@@ -357,6 +380,7 @@ class SweepSpec:
         if unknown:
             raise ValueError(f"sweep spec: unknown key(s) {sorted(unknown)}; allowed: "
                              f"{sorted(known)}")
+        d = _numbers_from_text(d)
         kw = {k: _expand_range(k, v) if k in AXES else v for k, v in d.items() if k != "points"}
         if "points" in d:
             pts = d["points"]
@@ -392,6 +416,8 @@ class SweepSpec:
             rtol: 1.0e-3
         """
         p = Path(path)
+        if p.suffix.lower() not in (".yaml", ".yml", ".json"):
+            raise ValueError(f"spec file {p} must end in .json, .yaml or .yml")
         text = p.read_text()
         if p.suffix.lower() in (".yaml", ".yml"):
             try:
@@ -399,20 +425,26 @@ class SweepSpec:
             except ImportError:
                 raise ImportError("reading a YAML spec needs PyYAML (pip install pyyaml); "
                                   "or write the spec as JSON") from None
-            data = yaml.safe_load(text)
-        elif p.suffix.lower() == ".json":
-            data = json.loads(text)
+            try:
+                data = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                raise ValueError(f"spec file {p} is not valid YAML: "
+                                 f"{' '.join(str(exc).split())}") from None
         else:
-            raise ValueError(f"spec file {p} must end in .json, .yaml or .yml")
-        return cls.from_dict(data)
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"spec file {p} is not valid JSON: {exc}") from None
+        try:
+            return cls.from_dict(data)
+        except ValueError as exc:
+            raise type(exc)(f"{p}: {exc}") from None
 
     @classmethod
     def from_store(cls, store: str | os.PathLike) -> SweepSpec:
         """The spec of the latest sweep run on ``store``."""
-        path = Path(store)
-        if not path.exists():
-            raise ValueError(f"store {path} does not exist")
-        uri = f"{path.resolve().as_uri()}?mode=ro"
+        path = check_store(store)
+        uri = f"{path.as_uri()}?mode=ro"
         with contextlib.closing(sqlite3.connect(uri, uri=True)) as con:
             row = con.execute("select spec from runs order by started_at desc, rowid desc "
                               "limit 1").fetchone()
@@ -502,7 +534,63 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
+_SQLITE_HEADER = b"SQLite format 3\x00"
+_TABLES = {"meta", "results", "runs"}
+
+
+def check_store(path: str | os.PathLike, *, must_exist: bool = True) -> Path:
+    """Refuse (ValueError) a ``path`` that is not a sweep store, without modifying it.
+
+    A missing path is refused if ``must_exist`` (else returned: a new store). An existing
+    one must be a regular file holding an SQLite database (not empty, not corrupt) whose
+    tables include ``meta``, ``results`` and ``runs`` and whose schema is this version's;
+    it is opened read-only for the check, so a foreign database gets no tables and no
+    journal-mode change. Returns the resolved path (symlinks followed).
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"store {p} is a directory; give a file path (e.g. sweep.sqlite)")
+    if not p.exists():
+        if must_exist:
+            raise ValueError(f"store {p} does not exist")
+        return p.resolve()
+    real = p.resolve()
+    if not real.is_file():
+        raise ValueError(f"store {p} is not a regular file")
+    with open(real, "rb") as f:
+        head = f.read(len(_SQLITE_HEADER))
+    if not head:
+        raise ValueError(f"store {p} is an empty file, not a sweep store; remove it or give "
+                         "a new path")
+    if head != _SQLITE_HEADER:
+        raise ValueError(f"store {p} is not an SQLite database (corrupt, or another kind of "
+                         "file); it was left as it is")
+    try:
+        with contextlib.closing(sqlite3.connect(f"{real.as_uri()}?mode=ro", uri=True)) as con:
+            tables = {r[0] for r in con.execute(
+                "select name from sqlite_master where type = 'table'")}
+            if not _TABLES <= tables:
+                raise ValueError(
+                    f"store {p} is an SQLite database but not a sweep store (it has no "
+                    f"{', '.join(sorted(_TABLES - tables))} table); it was left as it is: "
+                    "give a new path")
+            have = con.execute("select value from meta where key = 'schema'").fetchone()
+            cols = {r[1] for r in con.execute("pragma table_info(results)")}
+    except sqlite3.DatabaseError as exc:
+        raise ValueError(f"store {p} is a corrupt SQLite database ({exc}); it was left as it "
+                         "is") from None
+    if have is None or have[0] != SCHEMA_VERSION:
+        raise ValueError(f"store {p} has schema {None if have is None else have[0]!r}, this "
+                         f"version reads and writes {SCHEMA_VERSION!r}; use a new store")
+    missing = set(_COLS) - cols
+    if missing:
+        raise ValueError(f"store {p}: its results table lacks the columns "
+                         f"{sorted(missing)}; it was left as it is")
+    return real
+
+
 def _connect(path: Path) -> sqlite3.Connection:
+    """Open (create) the store for writing; the caller has run ``check_store`` on it."""
     con = sqlite3.connect(path, timeout=30.0, isolation_level=None)
     con.execute("PRAGMA journal_mode=WAL")
     # WAL + NORMAL: a commit survives the process being killed (the case that matters
@@ -565,10 +653,8 @@ def load_results(store: str | os.PathLike, *, status: str | None = None):
     except ImportError:
         raise ImportError("load_results needs pandas (pip install 'shakenv[distributed]')"
                           ) from None
-    path = Path(store)
-    if not path.exists():
-        raise ValueError(f"store {path} does not exist")
-    with contextlib.closing(sqlite3.connect(path)) as con:
+    path = check_store(store)
+    with contextlib.closing(sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True)) as con:
         if status is None:
             return pd.read_sql("select * from results", con)
         return pd.read_sql("select * from results where status = ?", con, params=(status,))
@@ -718,15 +804,15 @@ def run_sweep(spec: SweepSpec, store: str | os.PathLike, *, executor: str = "aut
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     used = _choose_executor(executor, scheduler, spec.model)
-    path = Path(store)
-    if path.is_dir():
-        raise ValueError(f"store {path} is a directory; give a file path (e.g. sweep.sqlite)")
+    # the resolved path: a symlink to a running store must meet that store's lock
+    path = check_store(store, must_exist=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     run_id = uuid.uuid4().hex
     host, pid_ = socket.gethostname(), os.getpid()
     started = _now()
     owner = {"pid": pid_, "host": host, "run_id": run_id, "started_at": started}
-    with _store_lock(path, owner), contextlib.closing(_connect(path)) as con:
+    with _store_lock(path, owner), contextlib.closing(_connect(check_store(
+            path, must_exist=False))) as con:
         # we hold the lock: any run still marked running was killed
         con.execute("update runs set state = 'killed' where state = 'running'")
         done = dict(con.execute("select point_id, status from results"))
@@ -743,8 +829,8 @@ def run_sweep(spec: SweepSpec, store: str | os.PathLike, *, executor: str = "aut
         counts = {"ok": 0, "error": 0}
         link = None
         state = "interrupted"
-        bar = tqdm(total=len(ids), initial=n_skipped, desc=f"sweep {path.name}", unit="point",
-                   disable=not progress, smoothing=0.1)
+        bar = progress_bar(total=len(ids), initial=n_skipped, desc=f"sweep {path.name}",
+                           unit="point", enabled=progress, smoothing=0.1)
         try:
             with contextlib.ExitStack() as stack:
                 if used == "dask" and todo:
@@ -819,6 +905,11 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from analysis.cli import check_output_dir
+
+    check_output_dir(Path(args.store).parent, "--store")
+    if args.figures is not None:
+        check_output_dir(args.figures, "--figures")
     spec = spec_from_args(args)
     try:
         s = run_sweep(spec, args.store, executor=args.executor, scheduler=args.scheduler,

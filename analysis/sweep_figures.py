@@ -255,9 +255,9 @@ def sweep_figures(store: str | os.PathLike, out_dir: str | os.PathLike, *,
     list of Path
         The files written (``phase_diagram[_k].png``, ``.pdf``, ``omega_max[_k]...``).
     """
-    path = Path(store)
-    if not path.exists():
-        raise ValueError(f"store {path} does not exist")
+    from analysis.sweep import check_store
+
+    path = check_store(store)
     rows = _read_ok(path)
     if not rows:
         raise ValueError(f"store {path} has no successful points to draw")

@@ -139,10 +139,10 @@ def _gamma_points(col: Column, quick: bool, bar) -> tuple[list[WorkPoint], float
 
 def work_precision(quick: bool = False, progress: bool = True):
     """All work-precision points for both questions, plus the reference Gamma_c."""
-    from tqdm.auto import tqdm
+    from analysis.progress import progress_bar
 
     col = Column.paper()
-    with tqdm(desc="work-precision", unit="point", disable=not progress) as bar:
+    with progress_bar(desc="work-precision", unit="point", enabled=progress) as bar:
         pa = _response_points(col, quick, bar)
         pb, g_ref, g_conv = _gamma_points(col, quick, bar)
     return pa, pb, g_ref, g_conv
@@ -156,12 +156,12 @@ def scaling(quick: bool = False, progress: bool = True) -> tuple[list[dict], dic
     bead-steps are skipped (the explicit scheme at large N: its damping limit shrinks
     like N^-2). Returns (rows, fitted exponents p of cost ~ N^p).
     """
-    from tqdm.auto import tqdm
+    from analysis.progress import progress_bar
 
     sizes = (10, 30, 100, 300) if quick else (10, 30, 100, 300, 1000, 3000, 5000)
     rows = []
     budget = 2e8 if quick else 2e9
-    for n in tqdm(sizes, desc="scaling", disable=not progress):
+    for n in progress_bar(sizes, desc="scaling", enabled=progress):
         col = Column.paper(n_beads=n)
         d = Drive.from_froude(0.05, OMEGA)
         row = {"N": n}

@@ -26,11 +26,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from shakenv.column import Column, check_positive
+from shakenv.column import MAX_BEADS, Column, ParameterTypeError, check_int, check_positive, show
 from shakenv.continuum import inverse_response as continuum_inverse_response
 from shakenv.drive import Drive
 from shakenv.linear import linear_response
-from shakenv.simulate import CRITERIA, METHODS, STARTS, SimResult, simulate
+from shakenv.simulate import OPTIONS, SimResult, check_options, simulate
 
 __all__ = ["BeadColumnEnv", "ColumnDistribution", "ENV_ID", "MODELS", "OBS_NAMES",
            "DEFAULT_SIM_OPTIONS", "register_envs"]
@@ -40,8 +40,13 @@ MODELS = ("nonlinear", "linear", "continuum", "auto")
 #: Options passed to ``shakenv.simulate`` unless ``sim_options`` overrides them (see the
 #: class docstring, "Arguments", for why).
 DEFAULT_SIM_OPTIONS: dict[str, Any] = {"criterion": "force"}
-_SIM_OPTION_KEYS = frozenset({"periods", "method", "dt", "criterion", "start", "transient",
-                              "max_bead_steps"})
+_SIM_OPTION_KEYS = frozenset(OPTIONS) - {"record"}  # record is set by render_mode
+#: Allowed span of ``gamma_range`` and ``omega_range`` (rad/s): the observation is float32
+#: and the return telescopes to ln(Gmax / best Gamma), so absurd ranges (1e-300, 1e300)
+#: would overflow the bounds and pay rewards of hundreds in one step.
+GAMMA_LIMITS = (1e-6, 1e3)
+OMEGA_LIMITS = (1e-3, 1e6)
+MAX_BUDGET = 1_000_000  # trials per episode
 
 OBS_NAMES = (
     "action_gamma", "action_omega", "gamma", "separated", "margin", "log10_response",
@@ -55,21 +60,23 @@ RECORD_PER_PERIOD = 64  # samples per drive period recorded for rendering
 
 
 # --------------------------------------------------------------------------- columns
-def _pair(name: str, value, *, integer: bool = False) -> tuple:
-    try:
-        lo, hi = value
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}") from None
+def _pair(name: str, value, *, integer: bool = False, limits: tuple | None = None,
+          unit: str = "") -> tuple:
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != 2:
+        raise ValueError(f"{name} must be a (low, high) pair, got {show(value)}")
+    lo, hi = value
     if integer:
-        ok = all(isinstance(x, int | np.integer) and not isinstance(x, bool) for x in (lo, hi))
-        if not ok or lo < 1:
-            raise ValueError(f"{name} must be a pair of integers >= 1, got {value!r}")
-        lo, hi = int(lo), int(hi)
+        lo = check_int(f"{name}[0]", lo, minimum=1, maximum=MAX_BEADS)
+        hi = check_int(f"{name}[1]", hi, minimum=1, maximum=MAX_BEADS)
     else:
-        lo = check_positive(f"{name}[0]", lo)
-        hi = check_positive(f"{name}[1]", hi)
+        lo = check_positive(f"{name}[0]", lo, unit=unit)
+        hi = check_positive(f"{name}[1]", hi, unit=unit)
     if lo > hi:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
+        raise ValueError(f"{name} must have low <= high, got ({show(lo)}, {show(hi)})")
+    if limits is not None and not (limits[0] <= lo and hi <= limits[1]):
+        u = f" {unit}" if unit else ""
+        raise ValueError(f"{name} must lie within [{limits[0]:g}, {limits[1]:g}]{u}, got "
+                         f"({show(lo)}, {show(hi)})")
     return lo, hi
 
 
@@ -105,9 +112,22 @@ class ColumnDistribution:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_beads", _pair("n_beads", self.n_beads, integer=True))
-        for name in ("length", "kappa", "beta"):
-            object.__setattr__(self, name, _pair(name, getattr(self, name)))
-        object.__setattr__(self, "gravity", check_positive("gravity", self.gravity))
+        for name, unit in (("length", "m"), ("kappa", "m²/s²"), ("beta", "m²/s")):
+            object.__setattr__(self, name, _pair(name, getattr(self, name), unit=unit))
+        object.__setattr__(self, "gravity", check_positive("gravity", self.gravity,
+                                                           unit="m/s²"))
+        # every draw must be a valid Column: the static overlap depends on g L / kappa
+        # (worst at long, soft columns and at short, stiff ones), the rest on N and L
+        for n in self.n_beads:
+            for length, kappa in ((self.length[1], self.kappa[0]),
+                                  (self.length[0], self.kappa[1])):
+                try:
+                    Column(n_beads=n, length=length, kappa=kappa, beta=self.beta[1],
+                           gravity=self.gravity)
+                except ValueError as exc:
+                    raise ValueError(f"column_distribution: the corner n_beads={n}, "
+                                     f"length={length:g}, kappa={kappa:g} of the ranges is not "
+                                     f"a valid column: {exc}") from None
 
     def sample(self, rng: np.random.Generator) -> Column:
         """One column, drawn with ``rng``."""
@@ -153,12 +173,29 @@ class _Trial:
     margin: float = math.nan
     response: float = math.nan  # |A_N / A0|
     wall_time: float = 0.0
+    converged: bool = True  # the analytic models are exact for themselves
     failure: str | None = None
     record: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def drive(self) -> Drive:
         return Drive(self.amplitude, self.omega)
+
+
+def _check_action(action, shape: tuple[int, ...] = (2,), name: str = "action") -> np.ndarray:
+    """The action as float64 of exactly ``shape``; real numbers only (bool, complex, str and
+    object arrays are refused, not cast)."""
+    try:
+        raw = np.asarray(action)
+    except (TypeError, ValueError):
+        raw = None
+    if raw is None or raw.dtype.kind not in "iuf":
+        kind = "no array" if raw is None else f"dtype {raw.dtype}"
+        raise ParameterTypeError(f"{name} must be an array of real numbers of shape {shape}, "
+                                 f"got {kind}: {show(action)}")
+    if raw.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got shape {raw.shape}")
+    return raw.astype(np.float64)
 
 
 def _quiet_simulate(column: Column, drive: Drive, options: dict, record: int | None):
@@ -199,7 +236,8 @@ class BeadColumnEnv(gym.Env):
     (`omega_range`). The amplitude follows as A0 = Gamma g / w0² (g of the column). The
     default frequency range covers the paper's column from quasi-static shaking to beyond its second
     resonance (w_1 ≈ 121, w_2 ≈ 339 rad/s). An action outside [-1, 1] is clipped and
-    flagged (`info["action_clipped"]`); an action containing NaN raises ValueError.
+    flagged (`info["action_clipped"]`); an action containing NaN raises ValueError, one of
+    another shape than (2,) or not of real numbers (bool, complex) too (it is not cast).
 
     ## Observation Space
 
@@ -295,8 +333,10 @@ class BeadColumnEnv(gym.Env):
       band keeps a factor 1.5 beyond both. Widen it for beta < 10. `info["model"]` says
       which model answered.
     * `budget`: trials per episode (default 32).
-    * `gamma_range`: (Gmin, Gmax) of Gamma (default (0.05, 3.0)).
-    * `omega_range`: (wmin, wmax) of w0 in rad/s (default (5.0, 500.0)).
+    * `gamma_range`: (Gmin, Gmax) of Gamma (default (0.05, 3.0)), within `GAMMA_LIMITS` =
+      [1e-6, 1e3] (float32 observations, bounded rewards).
+    * `omega_range`: (wmin, wmax) of w0 in rad/s (default (5.0, 500.0)), within
+      `OMEGA_LIMITS` = [1e-3, 1e6] rad/s.
     * `trial_cost`: c >= 0 (default 0.01).
     * `auto_band`: (low, high) of the auto rule (default (0.4, 4.0)).
     * `sim_options`: options of `shakenv.simulate` (periods, method, dt, criterion, start,
@@ -309,8 +349,11 @@ class BeadColumnEnv(gym.Env):
       `check_env` compares the infos of two identical steps).
 
     `info` of a step: gamma, amplitude (m), omega (rad/s), separated, margin (raw, unclipped),
-    response (|A_N/A0|), best_gamma (inf while none), best_omega (rad/s, absent while
-    none), model, wall_time (s, the simulation's own or the analytic model's),
+    response (|A_N/A0|), converged (the simulation's `SimResult.converged`: its margin is
+    judged to its tolerance; True for the analytic models; a far-separated, bouncing column
+    is often not converged while its verdict is certain), best_gamma (inf while none),
+    best_omega (rad/s, absent while none), model, wall_time (s, the simulation's own or
+    the analytic model's),
     trials_left, action_clipped, the reward terms, and on failure `failure` (a message)
     in place of margin and response. No value is NaN.
 
@@ -351,13 +394,11 @@ class BeadColumnEnv(gym.Env):
         if model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {model!r}")
         self.model = model
-        if (isinstance(budget, bool) or not isinstance(budget, int | np.integer)
-                or budget < 1):
-            raise ValueError(f"budget must be an integer >= 1 (trials per episode), "
-                             f"got {budget!r}")
-        self.budget = int(budget)
-        self.gamma_range = _pair("gamma_range", gamma_range)
-        self.omega_range = _pair("omega_range", omega_range)
+        self.budget = check_int("budget", budget, minimum=1, maximum=MAX_BUDGET,
+                                what="trials per episode")
+        self.gamma_range = _pair("gamma_range", gamma_range, limits=GAMMA_LIMITS)
+        self.omega_range = _pair("omega_range", omega_range, limits=OMEGA_LIMITS,
+                                 unit="rad/s")
         self.trial_cost = check_positive("trial_cost", trial_cost, allow_zero=True)
         self.auto_band = _pair("auto_band", auto_band)
         self.sim_options = self._check_sim_options(sim_options)
@@ -384,17 +425,11 @@ class BeadColumnEnv(gym.Env):
     # ------------------------------------------------------------------ configuration
     @staticmethod
     def _check_sim_options(sim_options: dict | None) -> dict:
+        """The defaults updated with ``sim_options``, every value checked now (names,
+        types, ranges: ``shakenv.simulate.check_options``), not at the first step."""
         opts = dict(DEFAULT_SIM_OPTIONS)
-        if sim_options:
-            unknown = set(sim_options) - _SIM_OPTION_KEYS
-            if unknown:
-                raise ValueError(f"unknown sim_options {sorted(unknown)}; allowed: "
-                                 f"{sorted(_SIM_OPTION_KEYS)} (record is set by render_mode)")
-            opts.update(sim_options)
-        for key, allowed in (("method", METHODS), ("criterion", CRITERIA), ("start", STARTS)):
-            if opts.get(key, allowed[0]) not in allowed:
-                raise ValueError(f"sim_options[{key!r}] must be one of {allowed}, "
-                                 f"got {opts[key]!r}")
+        opts.update(check_options(sim_options, where="sim_options",
+                                  allowed=tuple(sorted(_SIM_OPTION_KEYS))))
         return opts
 
     @property
@@ -455,13 +490,7 @@ class BeadColumnEnv(gym.Env):
         """
         if self._done:
             raise RuntimeError("the episode is over (terminated or truncated); call reset()")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be an array of 2 numbers, got {action!r}") from None
-        if a.size != 2:
-            raise ValueError(f"action must have shape (2,), got shape {a.shape}")
-        a = a.reshape(2)
+        a = _check_action(action)
         if np.isnan(a).any():
             raise ValueError(f"action contains NaN: {a.tolist()}; an action is "
                              "(normalised log Gamma, normalised log omega) in [-1, 1]^2")
@@ -532,6 +561,7 @@ class BeadColumnEnv(gym.Env):
         trial.separated = bool(res.separated)
         trial.margin = float(res.margin)
         trial.response = resp
+        trial.converged = bool(res.converged)
         if res.t is not None and res.w is not None and len(res.t):
             # keep the judged periods only (the record also covers the transient)
             keep = res.t >= res.t[-1] - res.periods * 2.0 * math.pi / trial.omega * (1 + 1e-9)
@@ -573,6 +603,7 @@ class BeadColumnEnv(gym.Env):
         if not failed:
             info["margin"] = trial.margin
             info["response"] = trial.response
+            info["converged"] = trial.converged
         if self._best_u is not None:
             lw = self._log_omega
             info["best_omega"] = math.exp(lw[0] + 0.5 * (self._best_u[1] + 1.0)

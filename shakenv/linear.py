@@ -32,13 +32,17 @@ def check_omega(omega, *, allow_zero: bool = True, name: str = "omega") -> np.nd
     Real numbers or arrays of them (bool, str and complex are refused with
     ``ParameterTypeError``); at most ``MAX_FREQUENCIES`` values.
     """
-    arr = real_array(name, omega)
+    rng = ">= 0" if allow_zero else "> 0"
+    try:
+        arr = real_array(name, omega)
+    except ParameterTypeError:
+        raise ParameterTypeError(f"{name} must be a real number or an array of real numbers "
+                                 f"{rng} rad/s, got {show(omega)}") from None
     if arr.size > MAX_FREQUENCIES:
         raise ValueError(f"{name} has {arr.size} values; at most {MAX_FREQUENCIES} at once")
     bad = ~np.isfinite(arr) | (arr < 0) | ((arr == 0) if not allow_zero else False)
     if np.any(bad):
         first = arr[bad].flat[0] if arr.ndim else arr
-        rng = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"{name} must be finite and {rng} rad/s, got {show(first)}")
     return arr
 

@@ -18,10 +18,10 @@ import numpy as np
 from shakenv import kernels as K
 from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
 from shakenv.drive import Drive
-from shakenv.linear import linear_response, slowest_decay_rate
+from shakenv.linear import eigenfrequencies, linear_response, slowest_decay_rate
 
 __all__ = ["SimResult", "simulate", "simulate_batch", "plan_simulation", "SimPlan",
-           "stability_limits", "METHODS", "CRITERIA", "STARTS"]
+           "stability_limits", "check_options", "METHODS", "CRITERIA", "STARTS", "OPTIONS"]
 
 METHODS = ("auto", "verlet", "imex")
 CRITERIA = ("geometric", "force")
@@ -181,10 +181,12 @@ class SimResult:
 
     @property
     def inverse_response(self) -> float | None:
-        """1 / |A_N / A0| (dimensionless), the simulated R^{-1}."""
+        """1 / |A_N / A0| (dimensionless), the simulated R^{-1}; None without a response
+        or where the top does not move measurably (1 / |A_N / A0| beyond a float)."""
         if self.response is None or self.response == 0:
             return None
-        return 1.0 / abs(self.response)
+        inv = 1.0 / abs(self.response)
+        return inv if math.isfinite(inv) else None
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,7 @@ class SimPlan:
     baseline: int = 1
     margin_tol: float = DEFAULT_MARGIN_TOL
     capped: str = ""  # why the run may not reach MAX_TRANSIENT_EFOLDS ("" if it can)
+    claim_transient: float = 0.0  # the shortest transient (s) after which to claim convergence
 
     @property
     def ring_rows(self) -> int:
@@ -224,15 +227,17 @@ class SimPlan:
 
 
 @lru_cache(maxsize=256)
-def _column_limits(column: Column) -> tuple[float, float, float]:
-    """(Gershgorin omega_max (rad/s), lambda_max (1/s), slowest linear decay rate (1/s))."""
+def _column_limits(column: Column) -> tuple[float, float, float, float]:
+    """(Gershgorin omega_max (rad/s), lambda_max (1/s), slowest linear decay rate (1/s),
+    lowest eigenfrequency (rad/s))."""
     s = column.linear_stiffnesses
     d = column.linear_dampings
     s_hi = np.append(s[1:], 0.0)
     d_hi = np.append(d[1:], 0.0)
     om_max = math.sqrt(float(np.max(2.0 * (s + s_hi))))
     lam_max = float(np.max(2.0 * (d + d_hi)))
-    return om_max, lam_max, slowest_decay_rate(column)
+    om1 = float(eigenfrequencies(column, "extremes")[0])
+    return om_max, lam_max, slowest_decay_rate(column), om1
 
 
 def stability_limits(column: Column) -> dict[str, float]:
@@ -242,7 +247,7 @@ def stability_limits(column: Column) -> dict[str, float]:
     ``verlet`` needs dt below both, ``imex`` only below the elastic one. Large amplitudes
     stiffen the contacts (s ~ xi^{1/2}); the run monitors the actual ratios.
     """
-    om_max, lam_max, _ = _column_limits(column)
+    om_max, lam_max, _, _ = _column_limits(column)
     return {"elastic": 2.0 / om_max, "damping": 1.0 / lam_max if lam_max > 0 else math.inf}
 
 
@@ -253,6 +258,50 @@ def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
     return value
+
+
+#: The keyword options of ``simulate`` (and ``simulate_batch``, which lacks ``record``).
+OPTIONS = ("periods", "method", "dt", "criterion", "start", "record", "transient",
+           "max_bead_steps", "margin_tol")
+
+
+def check_options(options, *, where: str = "option", allowed=OPTIONS) -> dict:
+    """Validate ``simulate`` options without a column or drive; return them normalised.
+
+    Every check that does not depend on the scene (names, types, ranges) happens here, so
+    that the env, the critical search and sweeps refuse bad options up front with the same
+    messages as ``simulate``; what depends on the scene (a dt beyond the stability limit,
+    the budget) is decided when a run is planned. ``where`` prefixes the messages
+    (e.g. "sim_options").
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ParameterTypeError(f"{where} must be a dict of simulate options, got "
+                                 f"{type(options).__name__}")
+    unknown = sorted(set(options) - set(allowed), key=str)
+    if unknown:
+        raise ValueError(f"unknown {where} name(s) {unknown}; allowed: {sorted(allowed)}")
+    out = dict(options)
+    name = (lambda k: f"{where}[{k!r}]") if where != "option" else (lambda k: k)
+    for k, v in options.items():
+        if k == "periods":
+            out[k] = check_int(name(k), v, minimum=1, maximum=MAX_JUDGED_PERIODS,
+                               what="judged drive periods")
+        elif k == "record":
+            out[k] = None if v is None else check_int(name(k), v, minimum=1,
+                                                      what="samples per period, or None")
+        elif k in ("method", "criterion", "start"):
+            out[k] = _choice(name(k), v, {"method": METHODS, "criterion": CRITERIA,
+                                          "start": STARTS}[k])
+        elif k == "dt":
+            out[k] = None if v is None else check_positive(name(k), v, unit="s")
+        elif k == "transient":
+            out[k] = None if v is None else check_positive(name(k), v, allow_zero=True,
+                                                           unit="s")
+        elif k in ("max_bead_steps", "margin_tol"):
+            out[k] = check_positive(name(k), v)
+    return out
 
 
 def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
@@ -267,22 +316,14 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                                  f"{type(column).__name__}")
     if not isinstance(drive, Drive):
         raise ParameterTypeError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
-    periods = check_int("periods", periods, minimum=1, what="judged drive periods")
-    if periods > MAX_JUDGED_PERIODS:
-        raise ValueError(f"periods must be at most {MAX_JUDGED_PERIODS} (judged drive "
-                         f"periods), got {periods}")
-    method = _choice("method", method, METHODS)
-    criterion = _choice("criterion", criterion, CRITERIA)
-    start = _choice("start", start, STARTS)
-    if record is not None:
-        record = check_int("record", record, minimum=1, what="samples per period, or None")
-    max_bead_steps = check_positive("max_bead_steps", max_bead_steps)
-    margin_tol = check_positive("margin_tol", margin_tol)
+    o = check_options(dict(periods=periods, method=method, dt=dt, criterion=criterion,
+                           start=start, record=record, transient=transient,
+                           max_bead_steps=max_bead_steps, margin_tol=margin_tol))
+    periods, method, dt, criterion, start = (o[k] for k in ("periods", "method", "dt",
+                                                            "criterion", "start"))
+    record, transient, max_bead_steps, margin_tol = (
+        o[k] for k in ("record", "transient", "max_bead_steps", "margin_tol"))
     user_dt = dt is not None
-    if user_dt:
-        dt = check_positive("dt", dt, unit="s")
-    if transient is not None:
-        transient = check_positive("transient", transient, allow_zero=True, unit="s")
 
     # a lower bound on the cost before any O(N) work: at least MIN_STEPS_PER_PERIOD steps
     # per period over the shortest run
@@ -295,7 +336,7 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
             f"this scene needs at least {floor_steps:.3g} steps x {column.n_beads} beads = "
             f"{float(floor_steps) * column.n_beads:.3g} bead-steps, over the budget "
             f"max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps to run it")
-    om_max, lam_max, rate = _column_limits(column)
+    om_max, lam_max, rate, om1 = _column_limits(column)
     dt_el = 2.0 / om_max
     dt_damp = 1.0 / lam_max if lam_max > 0 else math.inf  # see shakenv.kernels, verlet
     period = drive.period
@@ -360,9 +401,13 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
     ramp_periods = RAMP_PERIODS if start_used == "rest" else 0
     ramp_time = ramp_periods * period
     capped = ""
+    # the slowest mode's period in drive periods: windows compared over less than one of
+    # its cycles cannot see it evolve (a rest start's wave may not even have reached the top)
+    mode1 = (drive.omega / om1) if om1 > 0 else 1.0
     if transient is None:
-        # two windows before the judged one: the least that ``window_error`` can judge
-        tr_min = ramp_periods + max(MIN_TRANSIENT_PERIODS, 2 * periods)
+        # two windows before the judged one (the least ``window_error`` can judge), and
+        # two cycles of the slowest mode
+        tr_min = ramp_periods + max(MIN_TRANSIENT_PERIODS, 2 * periods, math.ceil(2 * mode1))
         if rate > 0.0:
             # the linear rate does not bound a strongly nonlinear transient (flying beads
             # decay far more slowly): never stop before NONLINEAR_TRANSIENT_PERIODS either
@@ -413,6 +458,8 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
         baseline = K.MAX_BASELINE
     else:  # windows reaching one e-fold of the slowest linear transient back, at least 2
         baseline = min(K.MAX_BASELINE, max(2, math.ceil(1.0 / (rate * periods * period))))
+    # and at least one cycle of the slowest mode
+    baseline = min(K.MAX_BASELINE, max(baseline, math.ceil(mode1 / periods)))
     transient_time = tr_min * steps_per_period * dt_used
     residual = math.exp(-rate * max(transient_time - ramp_time, 0.0))
     return SimPlan(column=column, drive=drive, method=method, dt=dt_used,
@@ -423,7 +470,9 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                    ramp_time=ramp_time, start=start_used, criterion=criterion, periods=periods,
                    w0=w0, v0=v0, rec_every=rec_every, user_dt=user_dt,
                    max_bead_steps=max_bead_steps, min_steps=min_steps, decay_rate=rate,
-                   decay_q=q, baseline=baseline, margin_tol=margin_tol, capped=capped)
+                   decay_q=q, baseline=baseline, margin_tol=margin_tol, capped=capped,
+                   claim_transient=(ramp_periods + max(2 * periods, math.ceil(2 * mode1)))
+                   * period * (1.0 - 1e-9))
 
 
 def _kernel_args(column: Column):
@@ -465,8 +514,9 @@ def _result(plan: SimPlan, diag: np.ndarray, wall: float, retries: int,
         n_rec, rt, rw, rv, re_ = rec
         t, w, v, e = rt[:n_rec], rw[:n_rec], rv[:n_rec], re_[:n_rec]
     err = float(diag[K.D_MARGIN_ERROR])
-    converged = bool(diag[K.D_CONVERGED] == 1.0) and stable
     transient = float(diag[K.D_TRANSIENT_END]) if completed else plan.transient
+    converged = bool(diag[K.D_CONVERGED] == 1.0) and stable \
+        and transient >= plan.claim_transient
     residual = math.exp(-plan.decay_rate * max(transient - plan.ramp_time, 0.0))
     return SimResult(
         separated=bool(margin < 0.0), separation_time=sep_t if sep_t >= 0 else None,
@@ -493,11 +543,12 @@ def _convergence_text(plan: SimPlan, diag: np.ndarray, stable: bool, status: str
     where = f"after {transient:.3g} s ({transient / plan.drive.period:.0f} periods)"
     if not stable or stop == K.STOP_ABORTED:
         return f"not converged: the run was not stable ({status})"
-    if transient < 2 * plan.periods * plan.drive.period * (1 - 1e-9):
-        return (f"not converged: the transient ({transient:.3g} s) leaves fewer than two "
-                f"windows of {plan.periods} periods before the judged one to compare with")
+    if transient < plan.claim_transient:
+        return (f"not converged: the transient ({transient:.3g} s) is shorter than "
+                f"{plan.claim_transient:.3g} s, two windows of {plan.periods} periods and two "
+                "cycles of the slowest mode (and the ramp) to compare the judged one with")
     numbers = f"margin error {err:.2g}, tolerance {tol:.2g}"
-    if diag[K.D_CONVERGED] == 1.0:
+    if diag[K.D_CONVERGED] == 1.0 and stable:
         return f"converged {where}: {numbers}"
     if plan.decay_rate == 0.0:
         return (f"not converged: no damping (beta = 0), transients never decay; "
@@ -675,10 +726,7 @@ def simulate_batch(columns, drives, **options) -> list[SimResult]:
                          f"and {len(drives)}")
     if "record" in options and options["record"] is not None:
         raise ValueError("record is not supported by simulate_batch; use simulate")
-    unknown = set(options) - {"periods", "method", "dt", "criterion", "start", "transient",
-                              "max_bead_steps", "record", "margin_tol"}
-    if unknown:
-        raise ValueError(f"unknown option(s) for simulate_batch: {', '.join(sorted(unknown))}")
+    options = check_options(options, where="option for simulate_batch")
     if not drives:
         return []
     plans = [plan_simulation(c, d, **options) for c, d in zip(columns, drives, strict=True)]

@@ -25,7 +25,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from shakenv.env import BeadColumnEnv, _Trial
+from shakenv.column import check_int
+from shakenv.env import BeadColumnEnv, _check_action, _Trial
 from shakenv.simulate import plan_simulation, simulate_batch
 
 # BeadColumnSB3VecEnv is built on first access (module __getattr__), so not listed here
@@ -69,19 +70,15 @@ def _step_envs(envs: list[BeadColumnEnv], actions) -> list[tuple]:
 
 
 def _check_actions(actions, num_envs: int) -> np.ndarray:
-    try:
-        a = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"actions must be a ({num_envs}, 2) array of numbers") from None
-    if a.shape != (num_envs, 2):
-        raise ValueError(f"actions must have shape ({num_envs}, 2), got {a.shape}")
-    return a
+    return _check_action(actions, (num_envs, 2), "actions")
+
+
+#: Most sub-environments of one vector env (each holds a column and its state).
+MAX_NUM_ENVS = 4096
 
 
 def _check_num_envs(num_envs) -> int:
-    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
-        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-    return int(num_envs)
+    return check_int("num_envs", num_envs, minimum=1, maximum=MAX_NUM_ENVS)
 
 
 class BeadColumnVectorEnv(VectorEnv):

@@ -647,8 +647,10 @@ def test_fuzz_finite_or_valueerror(n_beads, beta, kappa, length, gamma, omega, m
     assert not bad, (col.describe(), drive, res.status, bad)
     # the response is measured only over a completed judged window (documented: None
     # when an unstable run ended before it)
-    if res.stable:
-        assert res.inverse_response is not None and res.inverse_response > 0.0
+    if res.stable and res.inverse_response is None:  # the top did not move measurably
+        assert res.response is not None and abs(res.response) < 1e-300, res.response
+    elif res.stable:
+        assert res.inverse_response > 0.0
     else:
         assert res.inverse_response is None or res.inverse_response > 0.0
     assert res.min_contact_force >= 0.0

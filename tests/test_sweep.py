@@ -82,7 +82,8 @@ def _parser() -> argparse.ArgumentParser:
     ({"omega": [100.0, 100.0], "layout": "list"}, r"repeats a point"),
     ({"omega": [100.0], "sim_options": {"period": 4}}, r"unknown simulation option"),
     ({"omega": [100.0], "layout": "zip"}, r"layout must be one of"),
-    ({"omega": [100.0], "kappa": [1e308], "length": [1e-3]}, r"the column n_beads=.*not finite"),
+    ({"omega": [100.0], "kappa": [1e308], "length": [1e-3]},
+     r"the column n_beads=.*(not finite|static overlap)"),
     ({"omega": [100.0], "length": [1e-200]}, r"the column n_beads="),
 ])
 def test_bad_spec_names_the_field(kw, field):

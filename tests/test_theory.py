@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import scipy.special as sp
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from analysis import theory as th
@@ -251,7 +251,11 @@ def test_well_depths_match_first_order_damping():
 @given(beta=st.floats(1e-3, 2000.0), length=st.floats(0.05, 5.0),
        kappa=st.floats(1e2, 1e8), gravity=st.floats(1.0, 30.0))
 def test_minimum_below_one_for_any_column(beta, length, kappa, gravity):
-    col = Column(n_beads=10, length=length, kappa=kappa, beta=beta, gravity=gravity)
+    try:
+        col = Column(n_beads=10, length=length, kappa=kappa, beta=beta, gravity=gravity)
+    except ValueError as exc:  # soft, long columns: static overlaps beyond 10% of a bead
+        assert "static overlap" in str(exc)
+        assume(False)
     m = th.response_minimum(col)
     assert 0.0 < m.value < 1.0
     assert th.inverse_response(col, m.omega) == pytest.approx(m.value, rel=1e-12)
