@@ -126,7 +126,7 @@ def linear_threshold(column: Column, omega):
     one carries the larger error bound (``model_error_bounds``).
     """
     om = check_omega(omega, allow_zero=False)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         val = 1.0 / np.abs(linear_response(column, om))
     return float(val) if np.ndim(val) == 0 else val
 
@@ -136,9 +136,11 @@ def _hertz_deviation(strain: np.ndarray) -> np.ndarray:
     deviation of the Hertz force from its linearisation over the visited strain range.
     The worst e is -strain (compression release is the most nonlinear; open contact: 0)."""
     e = np.minimum(strain, 1.0)
-    lo = np.abs(np.maximum(1.0 - e, 0.0) ** 1.5 - 1.0 + 1.5 * e)
-    hi = np.abs((1.0 + strain) ** 1.5 - 1.0 - 1.5 * strain)
-    return np.maximum(lo, hi) / (1.5 * np.maximum(strain, 1e-300))
+    with np.errstate(over="ignore", invalid="ignore"):
+        lo = np.abs(np.maximum(1.0 - e, 0.0) ** 1.5 - 1.0 + 1.5 * e)
+        hi = np.abs((1.0 + strain) ** 1.5 - 1.0 - 1.5 * strain)
+        out = np.maximum(lo, hi) / (1.5 * np.maximum(strain, 1e-300))
+    return np.where(np.isfinite(out), out, np.inf)
 
 
 def model_error_bounds(column: Column, omega: float, criterion: str = "geometric"
@@ -159,23 +161,32 @@ def model_error_bounds(column: Column, omega: float, criterion: str = "geometric
     Both bounds are estimates of the size of the neglected physics, not rigorous
     inequalities; ``tests/test_critical.py`` checks them against simulated onsets.
     """
+    omega = float(check_omega(omega, allow_zero=False))
     g_lin = linear_threshold(column, omega)
-    amp = g_lin * column.gravity / omega**2
-    full = linear_response(column, omega, full=True)
-    strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
-    delta = float(np.max(_hertz_deviation(strain)))
-    h = 1e-4
-    slope = abs(math.log(linear_threshold(column, omega * (1 + h))
-                         / linear_threshold(column, omega * (1 - h)))) / (2 * h)
-    lin = delta * (1.0 + 0.5 * slope)
-    if criterion == "geometric":
-        # the top overlap must open, not only unload: the contact's strain swing goes
-        # from ~1/3 of Xi_top in the linearised picture to 1 (a full Hertz deviation)
-        lin += float(_hertz_deviation(np.array([1.0]))[0])
-    cont = continuum_inverse_response(column, omega)
-    cont_extra = abs(cont - g_lin) / g_lin
-    return {"linear": lin, "continuum": lin + cont_extra, "max_strain": float(np.max(strain)),
-            "hertz_deviation": delta, "log_slope": slope}
+    unknown = {"linear": math.inf, "continuum": math.inf, "max_strain": math.inf,
+               "hertz_deviation": math.inf, "log_slope": math.inf}
+    if not (math.isfinite(g_lin) and g_lin > 0.0):
+        return unknown  # an undamped resonance (0) or no response at all (inf): no bound
+    with np.errstate(all="ignore"):
+        amp = g_lin * (column.gravity / omega / omega)
+        full = linear_response(column, omega, full=True)
+        strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
+        delta = float(np.max(_hertz_deviation(strain)))
+        h = 1e-4
+        slope = abs(math.log(linear_threshold(column, omega * (1 + h))
+                             / linear_threshold(column, omega * (1 - h)))) / (2 * h)
+        lin = delta * (1.0 + 0.5 * slope)
+        if criterion == "geometric":
+            # the top overlap must open, not only unload: the contact's strain swing goes
+            # from ~1/3 of Xi_top in the linearised picture to 1 (a full Hertz deviation)
+            lin += float(_hertz_deviation(np.array([1.0]))[0])
+        cont = continuum_inverse_response(column, omega)
+        cont_extra = abs(cont - g_lin) / g_lin
+    out = {"linear": lin, "continuum": lin + cont_extra, "max_strain": float(np.max(strain)),
+           "hertz_deviation": delta, "log_slope": slope}
+    if not all(math.isfinite(v) for v in out.values()):
+        return unknown
+    return out
 
 
 def _check_options(sim_options: dict | None) -> dict:
@@ -372,7 +383,8 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     opts.setdefault("margin_tol", MARGIN_TOL_PER_RTOL * rtol)
     t0 = time.perf_counter()
     g = column.gravity
-    amp_of = g / omega**2  # A0 per unit Gamma, m
+    w2 = omega * omega
+    amp_of = g / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
     if not (math.isfinite(amp_of) and amp_of > 0.0):
         raise ValueError(f"omega = {omega!r} rad/s: g / omega² = {amp_of!r} m is not a "
                          "representable amplitude scale")
@@ -495,7 +507,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         msg += f" (bracket end: {notes[0]})"
     if not converged and column.beta == 0.0:
         msg += "; " + _undamped_note(column, omega)
-    return CriticalResult(gamma=root * omega**2 / g, amplitude=root, bracket=(lo, hi),
+    return CriticalResult(gamma=root / amp_of, amplitude=root, bracket=(lo, hi),
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
                           model="nonlinear", criterion=criterion,

@@ -267,8 +267,11 @@ def taylor_inverse_response(column: Column, omega: ArrayLike, order: int = 4) ->
         if order == 2:
             out = 1.0 - 0.4 * tw2
         else:
-            damp = (column.gravity / (column.kappa**4 * column.length**5)) ** (1.0 / 3.0)
-            c4 = 0.03 + (8.0 / 45.0) * column.beta**2 * damp
+            # in logs: beta² and kappa^4 L^5 overflow Python floats for extreme columns
+            log_damp = (math.log(column.gravity) - 4.0 * math.log(column.kappa)
+                        - 5.0 * math.log(column.length)) / 3.0
+            log_b2 = 2.0 * math.log(column.beta) if column.beta > 0 else -math.inf
+            c4 = 0.03 + (8.0 / 45.0) * math.exp(min(log_b2 + log_damp, 709.0))
             # 1 + T w² (c4 T w² - 2/5): no inf - inf at huge w
             out = 1.0 + tw2 * (c4 * tw2 - 0.4)
     return _wrap(out, scalar)

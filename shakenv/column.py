@@ -55,6 +55,14 @@ def _is_number_like_but_not_real(value) -> bool:
     return isinstance(value, bool | np.bool_ | str | bytes | complex | np.complexfloating)
 
 
+def _exp_text(log_x: float) -> str:
+    """exp(log_x) as text (3 digits), also where it overflows a float."""
+    if log_x < 700.0:
+        return f"{math.exp(log_x):.3g}"
+    e10 = log_x / math.log(10.0)
+    return f"{10.0 ** (e10 % 1.0):.3g}e+{int(e10 // 1.0)}"
+
+
 def check_finite(name: str, value: float) -> float:
     """Return ``float(value)``; raise naming ``name`` unless a finite real number.
 
@@ -178,7 +186,7 @@ class Column:
         if not MIN_STATIC_OVERLAP <= frac <= MAX_STATIC_OVERLAP:
             # kappa_bound: the kappa that puts the overlap on the violated bound
             bound = MAX_STATIC_OVERLAP if frac > MAX_STATIC_OVERLAP else MIN_STATIC_OVERLAP
-            k_bound = math.exp(log_ratio - 1.5 * math.log(2.0 * bound) + math.log(self.kappa))
+            log_k = log_ratio - 1.5 * math.log(2.0 * bound) + math.log(self.kappa)
             side = (f"at most {MAX_STATIC_OVERLAP:g} (Hertz contacts are small deformations)"
                     if frac > MAX_STATIC_OVERLAP else
                     f"at least {MIN_STATIC_OVERLAP:g} (beyond double precision)")
@@ -187,7 +195,7 @@ class Column:
                 f"kappa = {show(self.kappa)} m²/s² with length = {show(self.length)} m and "
                 f"gravity = {show(self.gravity)} m/s² gives a static overlap of the bottom "
                 f"contact of {frac:.3g} bead diameters; it must be {side}, i.e. kappa "
-                f"{need} {k_bound:.3g} m²/s² for this length and gravity")
+                f"{need} {_exp_text(log_k)} m²/s² for this length and gravity")
         # The derived constants must be representable too (a radius whose 5/2 power
         # underflows, a Hertz constant that overflows).
         if not self.radius**2.5 > 0.0:

@@ -32,6 +32,9 @@ class Drive:
         if not math.isfinite(2.0 * math.pi / om):
             raise ValueError(f"omega = {show(self.omega)} rad/s is too small: the period "
                              "2 pi / omega is not a finite float")
+        if not math.isfinite(om * om):
+            raise ValueError(f"omega = {show(self.omega)} rad/s is too large: omega² is not a "
+                             "finite float")
         if not math.isfinite(amp * om * om):
             raise ValueError(f"amplitude = {show(self.amplitude)} m at omega = "
                              f"{show(self.omega)} rad/s: the peak table acceleration "
@@ -42,7 +45,7 @@ class Drive:
     def froude(self, gravity: float = 9.81) -> float:
         """The Froude number Gamma = A0 omega² / g (dimensionless)."""
         g = check_positive("gravity", gravity, unit="m/s²")
-        return self.amplitude * self.omega**2 / g
+        return self.amplitude * self.omega * self.omega / g
 
     @classmethod
     def from_froude(cls, gamma: float, omega: float, gravity: float = 9.81) -> Drive:
@@ -55,10 +58,10 @@ class Drive:
         g = check_positive("gravity", gravity, unit="m/s²")
         w2 = omega * omega
         amp = gamma * g / w2 if w2 > 0.0 else math.inf
-        if not math.isfinite(amp):
-            raise ValueError(f"omega = {show(omega)} rad/s is too small for gamma = "
-                             f"{show(gamma)}: the amplitude gamma g / omega² is not a finite "
-                             "float")
+        if not math.isfinite(amp) or (gamma > 0.0 and not amp > 0.0):
+            raise ValueError(f"omega = {show(omega)} rad/s is out of range for gamma = "
+                             f"{show(gamma)}: the amplitude gamma g / omega² is not a positive "
+                             "finite float")
         return cls(amplitude=amp, omega=omega)
 
     @property

@@ -278,8 +278,10 @@ def window_error(ring, n_done, window, col, q, baseline, tol):
       any difference makes it infinite);
     * the measured tail: with drifts d_k = |m_{k-1} - m_k| shrinking by
       rho = (d_1 / d_J)^(1/(J-1)) per window (a nonlinear transient, flying beads, decays
-      far more slowly than the linear modes), d_1 rho / (1 - rho); infinite if the drifts
-      do not shrink, unless every difference is below 1e-3 ``tol`` (stationary).
+      far more slowly than the linear modes), d_1 rho / (1 - rho) (drifts below 1e-3
+      ``tol`` count as 1e-3 ``tol``: rounding); if the drifts do not shrink, infinite,
+      unless the judged margin agrees with every earlier window to a tenth of ``tol``
+      (stationary: rounding, or a modulation far below the tolerance).
 
     Returns ``(m_0, error, d_1)``; error is inf with fewer than two windows before W_0.
     """
@@ -325,8 +327,8 @@ def window_error(ring, n_done, window, col, q, baseline, tol):
     rho = (d1 / dj) ** (1.0 / (j_max - 1))
     if rho < 1.0:
         tail = d1 * rho / (1.0 - rho)
-    else:
-        tail = 0.0 if agree <= floor else np.inf
+    else:  # not shrinking: stationary within a tenth of the tolerance, or not converging
+        tail = agree if agree <= 0.1 * tol * max(1.0, abs(m0)) else np.inf
     err = agree
     if lin > err:
         err = lin

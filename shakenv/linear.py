@@ -106,7 +106,7 @@ def linear_inverse_response(column: Column, omega):
     chain's highest mode); never NaN.
     """
     r = np.abs(linear_response(column, omega))
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         inv = 1.0 / r
     return float(inv) if np.ndim(r) == 0 else inv
 

@@ -1,0 +1,373 @@
+"""Issue 13: input refused at construction, never NaN, one-line command-line errors, a
+store that refuses what it does not own. The reported examples, with the reason for each
+expectation beside it."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import sqlite3
+import sys
+import time
+from contextlib import closing
+
+import numpy as np
+import pytest
+
+from agents.cli import main
+from analysis import theory
+from analysis.critical import critical_froude
+from analysis.report import theory_grid_table
+from analysis.sweep import StoreLockedError, SweepSpec, _store_lock, run_sweep
+from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
+from shakenv.column import ParameterTypeError
+from shakenv.continuum import inverse_response as continuum_inverse_response
+
+
+# ------------------------------------------------------------- 4. Column and Drive
+@pytest.mark.parametrize("kw, bound", [
+    (dict(kappa=1e300), r"kappa <= "),  # overflowed an eigenvalue solve (LinAlgError)
+    (dict(kappa=1e-300), r"kappa >= "),  # ZeroDivisionError
+    (dict(length=1e300), r"kappa >= "),  # OverflowError
+    (dict(kappa=1.0), r"at most 0\.1"),  # accepted with a static overlap of 3.3 diameters
+])
+def test_meaningless_columns_are_refused_naming_parameter_and_bound(kw, bound):
+    with pytest.raises(ValueError, match=r"kappa = .*length = .*static overlap") as info:
+        Column(**kw)
+    assert info.match(bound)
+
+
+def test_static_overlap_bound_is_the_closed_form():
+    """Xi_0 / (2 r) = (2 sqrt(2) g L / kappa)^{2/3} / 2, independent of N: the bound 0.1 puts
+    the softest column of L = 0.6 m at kappa = 2 sqrt(2) g L / 0.2^{3/2} = 186.2 m²/s²."""
+    k_min = 2 * math.sqrt(2) * 9.81 * 0.6 / 0.2**1.5
+    for n in (1, 60, 5000):
+        col = Column(n_beads=n, kappa=1.01 * k_min)
+        frac = col.static_compressions[0] / (2 * col.radius)
+        assert 0.098 < frac < 0.1  # (1/1.01)^{2/3} of the bound
+        with pytest.raises(ValueError, match="static overlap"):
+            Column(n_beads=n, kappa=0.99 * k_min)
+
+
+def test_sizes_are_checked_before_allocating():
+    """Before: Column(n_beads=10**9) allocated its arrays (a sweep was OOM-killed at 24 GB);
+    simulate at N = 1e7 refused on its budget after 11 s and 2 GB."""
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"n_beads must be an integer >= 1 and <= 1000000"):
+        Column(n_beads=10**9)
+    big = Column(n_beads=1_000_000)  # the largest allowed: closed-form checks, no arrays
+    assert "static_compressions" not in big.__dict__
+    with pytest.raises(ValueError, match="max_bead_steps"):
+        simulate(big, Drive.from_froude(0.3, 120.0))
+    assert "static_compressions" not in big.__dict__  # refused before any O(N) work
+    assert time.perf_counter() - t0 < 5.0  # a guard against allocating, not a benchmark
+
+
+@pytest.mark.parametrize("make, name", [
+    (lambda: Drive.from_froude(0.3, 1e-300), "omega"),  # ZeroDivisionError before
+    (lambda: Drive(1e300, 1e300), "amplitude"),
+    (lambda: Drive(1e-3, 1e-320), "omega"),
+])
+def test_unrepresentable_drives_are_refused(make, name):
+    with pytest.raises(ValueError, match=name):
+        make()
+
+
+@pytest.mark.parametrize("value", [True, False, "1", b"1", 1 + 0j, None, [1.0]])
+def test_one_rule_for_numeric_arguments(value):
+    """bool and str are refused everywhere (kappa="1" and kappa=True were accepted while
+    periods=True was refused): ParameterTypeError, a TypeError that is also a ValueError."""
+    for make in (lambda: Column(kappa=value), lambda: Drive(value, 10.0),
+                 lambda: simulate(Column.paper(5), Drive(1e-6, 100.0), periods=value),
+                 lambda: critical_froude(Column.paper(5), value),
+                 lambda: BeadColumnEnv(budget=value)):
+        with pytest.raises((TypeError, ValueError)) as info:
+            make()
+        if isinstance(value, bool | str | bytes | complex):
+            assert isinstance(info.value, ParameterTypeError), info.value
+
+
+def test_integral_floats_are_integers_everywhere():
+    assert Column(n_beads=5.0).n_beads == 5
+    res = simulate(Column.paper(5), Drive(1e-7, 100.0), periods=2.0)
+    assert res.periods == 2 and type(res.periods) is int
+
+
+@pytest.mark.parametrize("make, text", [
+    (lambda: Column(kappa=np.float64(0.0)), "got 0.0"),
+    (lambda: Column(n_beads=np.int64(0)), "got 0"),
+    (lambda: Drive(np.float64(-1.0), 10.0), "got -1.0"),
+    (lambda: simulate(Column.paper(5), Drive(1e-6, 100.0), dt=np.float64(-1.0)), "got -1.0"),
+])
+def test_messages_show_plain_numbers(make, text):
+    with pytest.raises(ValueError) as info:
+        make()
+    assert text in str(info.value) and "np." not in str(info.value), str(info.value)
+
+
+# ------------------------------------------------------------- 6. never NaN
+OMEGAS = np.array([0.0, 1e-300, 1.0, 120.0, 1e6, 1e12, 1e17, 1e100, 1e300])
+
+
+@pytest.mark.parametrize("beta", [0.0, 127.0, 1e5, 1e300])
+def test_theory_and_linear_model_never_nan(beta):
+    """Before: theory.inverse_response(paper, 1e300) was NaN (scipy's jve fails beyond
+    |z| ~ 1e16); linear_inverse_response(Column(beta=1e300), [1e7]) NaN (w d overflowed).
+    R^{-1} >= 0, exactly 1 at w = 0, may be inf far above the chain's modes (the response
+    vanishes), never NaN, and no warning."""
+    col = Column(beta=beta)
+    # an invalid operation (what makes a NaN) raises; so does any warning
+    with np.errstate(invalid="raise"), __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("error")
+        for f in (theory.inverse_response, theory.inverse_response_elastic,
+                  lambda c, w: theory.taylor_inverse_response(c, w, 2),
+                  lambda c, w: theory.taylor_inverse_response(c, w, 4),
+                  continuum_inverse_response, linear_inverse_response):
+            vals = np.asarray(f(col, OMEGAS))
+            assert not np.any(np.isnan(vals)), (f, vals)
+    for f in (theory.inverse_response, continuum_inverse_response):
+        vals = np.asarray(f(col, OMEGAS))
+        assert vals[0] == 1.0 and np.all(vals >= 0.0)  # exactly 1 (the series branch)
+    vals = linear_inverse_response(col, OMEGAS)
+    # w = 0: the column follows rigidly, W = 1 to the rounding of a tridiagonal solve
+    assert abs(vals[0] - 1.0) <= 1e-12 and np.all(vals >= 0.0)
+
+
+def test_continuum_asymptotic_branch_joins_scipy():
+    """Where scipy's jve stops (|z| > ~1e16) Hankel's expansion takes over; at |z| = 1e8..1e14
+    both are available and agree to the expansion's O(1/z) (plus the phase rounding of a
+    real z: ~1e-4 in log at 1e12)."""
+    from scipy.special import jve
+
+    from shakenv.continuum import _log_abs_bessel_asymptotic
+
+    for z in (1e8 + 1e8j, 1e9 + 3e8j, 3e10 + 1e10j):
+        z = np.array([z])
+        ref = np.log(np.abs(jve(-0.4, z))) + np.abs(z.imag)
+        assert abs(_log_abs_bessel_asymptotic(z)[0] - ref[0]) <= 1e-7 * abs(ref[0])
+
+
+def test_theory_table_prints_minus_infinity():
+    """Before: -inf printed as "inf". The order-2 Taylor form is 1 - (2/5) T w², which
+    overflows to -inf at w = 1e200 rad/s."""
+    table = theory_grid_table(Column.paper(), [0.0, 1e200])
+    assert "| -inf |" in table
+
+
+def test_continuum_far_above_is_not_converged_nor_80_digits():
+    """Before: `critical --model continuum --omega 1e6` printed Gamma with 80 digits, an
+    error bound of 8.5e51 and converged=True."""
+    res = critical_froude(Column.paper(), 1e6, model="continuum")
+    assert res.gamma > 1e70 and not res.converged and "max_gamma" in res.message
+
+
+# ------------------------------------------------------------- env
+@pytest.mark.parametrize("kw, name", [
+    (dict(gamma_range=(1e-300, 1e300)), "gamma_range"),  # float32 overflow, reward 690
+    (dict(omega_range=(1e-300, 5.0)), "omega_range"),
+    (dict(sim_options={"dt": -1}), "dt"),  # accepted before; every step then failed
+    (dict(sim_options={"periods": 0}), "periods"),
+    (dict(sim_options={"periods": True}), "periods"),
+    (dict(sim_options={"margin_tol": 0.0}), "margin_tol"),
+    (dict(sim_options={"record": 4}), "record"),
+    (dict(column_distribution={"kappa": (1.0, 10.0)}), "static overlap"),
+    (dict(budget=0), "budget"),
+])
+def test_env_arguments_are_checked_at_construction(kw, name):
+    with pytest.raises(ValueError, match=name):
+        BeadColumnEnv(**kw)
+
+
+@pytest.mark.parametrize("action", [
+    np.array([0.1 + 1j, 0.0]), np.array([True, False]), np.zeros((2, 1)), np.zeros((1, 2)),
+    np.zeros(3), "ab", None, [[0.0], [0.0]],
+])
+def test_env_actions_are_not_cast(action):
+    """Before: complex, bool and (2, 1) actions were silently cast."""
+    env = BeadColumnEnv(model="linear", timing=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+    # a refused action changes nothing: the next valid step is the episode's first
+    _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    assert info["trials_left"] == env.budget - 1
+
+
+def test_env_reports_convergence():
+    env = BeadColumnEnv(timing=False)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([-0.5, 0.2], dtype=np.float32))
+    assert info["converged"] is True or info["converged"] is False
+    assert "failure" not in info
+
+
+# ------------------------------------------------------------- sweep specs
+@pytest.mark.parametrize("opts, name", [({"dt": -1}, "dt"), ({"periods": 0}, "periods"),
+                                        ({"transient": math.nan}, "transient"),
+                                        ({"method": "rk4"}, "method")])
+def test_sweep_spec_refuses_bad_sim_options_up_front(opts, name, tmp_path, capsys):
+    """Before: accepted, every point became an error row and the command exited 0."""
+    with pytest.raises(ValueError, match=rf"sim_options.*{name}"):
+        SweepSpec(omega=[100.0], sim_options=opts)
+    spec = tmp_path / "s.json"
+    spec.write_text(__import__("json").dumps({"omega": [100.0], "sim_options": opts}))
+    store = tmp_path / "s.sqlite"
+    rc = main(["sweep", "--store", str(store), "--spec", str(spec), "--executor", "serial"])
+    assert rc != 0 and not store.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("shakenv sweep: error:") and name in err[0]
+
+
+def test_spec_files_keep_yaml_numbers_but_the_api_refuses_strings():
+    """YAML 1.1 reads 1e-3 as a string: the file layer converts it; SweepSpec itself follows
+    the library's rule (no str where a number belongs)."""
+    assert SweepSpec.from_dict({"omega": ["100"], "rtol": "1e-3"}).rtol == 1e-3
+    with pytest.raises(ValueError, match=r"kappa\[0\]"):
+        SweepSpec(omega=[100.0], kappa=["2.8e4"])
+    with pytest.raises(ValueError, match=r"n_beads\[0\]"):
+        SweepSpec(omega=[100.0], n_beads=[True])
+
+
+# ------------------------------------------------------------- 7. the command line
+def _run(argv, capsys):
+    rc = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+@pytest.fixture
+def files(tmp_path):
+    (tmp_path / "regular").write_text("x")
+    (tmp_path / "bad.yml").write_text("omega: [100\n beta: :\n")
+    (tmp_path / "bad.json").write_text('{"omega": [1,')
+    (tmp_path / "hp.yml").write_text("a: [1\n")
+    return tmp_path
+
+
+CLI_MISTAKES = [
+    (["figures", "--out", "{t}/regular/figs", "--only", "fig2"], "is a file"),
+    (["bench", "work-precision", "--quick", "--out", "{t}/regular/b"], "is a file"),
+    (["sweep", "--store", "{t}/regular/s.sqlite", "--omega", "100"], "is a file"),
+    (["sweep", "--store", "{t}/s.sqlite", "--spec", "{t}/missing.yml"], "No such file"),
+    (["sweep", "--store", "{t}/s.sqlite", "--spec", "{t}/bad.yml"], "not valid YAML"),
+    (["sweep", "--store", "{t}/s.sqlite", "--spec", "{t}/bad.json"], "not valid JSON"),
+    (["sweep", "--store", "{t}/regular", "--omega", "100", "--model", "continuum"],
+     "not an SQLite database"),
+    (["evaluate", "--agent", "random", "--env-kwargs", '{"bogus": 1}', "--out", "{t}/ev"],
+     "unknown key"),
+    (["evaluate", "--agent", "random", "--out", "{t}/regular/ev"], "is a file"),
+    (["evaluate", "--agent", "nosuchagent", "--out", "{t}/ev2", "--no-figure"], "nosuchagent"),
+    (["train", "--algo", "ppo", "--out", "{t}/tr", "--hyperparams", "{t}/missing.yml"],
+     "No such file"),
+    (["train", "--algo", "ppo", "--out", "{t}/tr", "--hyperparams", "{t}/hp.yml"],
+     "not valid YAML"),
+    (["train", "--algo", "ppo", "--out", "{t}/regular/tr"], "is a file"),
+    (["train", "--algo", "ppo", "--out", "{t}/tr", "--env-kwargs", '{"bogus": 1}'],
+     "unknown key"),
+    (["theory", "--points", "100000000"], "--points"),  # ran for minutes before
+    (["theory", "--kappa", "1"], "static overlap"),
+    (["theory", "--omega-max", "nan"], "omega"),
+    (["critical", "--beta", "1e17", "--n-beads", "10"], "validity range"),
+    (["critical", "--n-beads", "2.5"], "invalid int"),  # argparse's own message
+    (["demo", "--out", "{t}/regular/d", "--no-agents"], "is a file"),
+]
+
+
+@pytest.mark.parametrize("argv, text", CLI_MISTAKES, ids=lambda a: " ".join(a)[:40]
+                         if isinstance(a, list) else None)
+def test_user_mistakes_give_one_line_and_nonzero_exit(argv, text, files, capsys):
+    argv = [a.replace("{t}", str(files)) for a in argv]
+    try:
+        rc, out, err = _run(argv, capsys)
+    except SystemExit as exc:  # argparse: usage, then one error line
+        rc, err = exc.code, capsys.readouterr().err
+    assert rc != 0
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err
+    last = lines[-1]
+    assert last.startswith("shakenv") and "error:" in last and text in last, err
+    if not err.startswith("usage:"):  # ours (argparse prints its usage, then one line)
+        assert len(lines) == 1, err
+    assert "\r" not in err  # no progress-bar fragment on the error line
+
+
+# ------------------------------------------------------------- 8. the store
+def _digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize("content", [b"", b"not a database at all", b"SQLite format 3\x00" +
+                                     b"\x00" * 200, "foreign"])
+def test_store_refuses_empty_corrupt_or_foreign_files_unmodified(content, tmp_path):
+    """Before: a foreign database got tables added and was switched to WAL before the
+    error. Now refused with a message, byte for byte unmodified, no -wal/-shm beside it."""
+    store = tmp_path / "s.sqlite"
+    if content == "foreign":
+        with closing(sqlite3.connect(store)) as con:
+            con.execute("create table people (name text)")
+            con.execute("insert into people values ('ada')")
+            con.commit()
+    else:
+        store.write_bytes(content)
+    before = _digest(store)
+    spec = SweepSpec(omega=[100.0], model="continuum")
+    with pytest.raises(ValueError, match=r"store .*(empty|not an SQLite|not a sweep store|"
+                                         r"corrupt)"):
+        run_sweep(spec, store, executor="serial", progress=False)
+    assert _digest(store) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.sqlite"]
+
+
+def test_lock_is_taken_on_the_resolved_path(tmp_path):
+    """Before: a symlink to a running store got a second writer (3 points computed twice,
+    the live run marked killed)."""
+    real = tmp_path / "real.sqlite"
+    spec = SweepSpec(omega=[100.0, 200.0], model="continuum")
+    run_sweep(spec, real, executor="serial", progress=False)
+    link = tmp_path / "link.sqlite"
+    os.symlink(real, link)
+    owner = {"pid": 4242, "host": "elsewhere", "run_id": "x", "started_at": "now"}
+    with _store_lock(real.resolve(), owner):
+        with pytest.raises(StoreLockedError, match="pid 4242"):
+            run_sweep(spec, link, executor="serial", progress=False)
+    s = run_sweep(SweepSpec(omega=[100.0, 200.0, 300.0], model="continuum"), link,
+                  executor="serial", progress=False)
+    assert (s.n_skipped, s.n_computed) == (2, 1)  # the symlink resumes the same store
+
+
+# ------------------------------------------------------------- 10. progress bars
+def test_progress_bars_only_on_a_terminal_and_one_per_job(monkeypatch):
+    from analysis import progress
+
+    monkeypatch.delenv("SHAKENV_PROGRESS", raising=False)
+    assert not progress.progress_enabled()  # pytest's stderr is not a terminal
+    monkeypatch.setenv("SHAKENV_PROGRESS", "1")
+    outer = progress.progress_bar(total=2, desc="job")
+    assert not outer.disable
+    inner = progress.progress_bar(range(3), desc="inner")
+    assert inner.disable  # one bar per job: inner loops stay quiet
+    list(inner)
+    outer.close()
+    again = progress.progress_bar(total=1)
+    assert not again.disable
+    again.close()
+    monkeypatch.setenv("SHAKENV_PROGRESS", "0")
+    assert progress.progress_bar(total=1).disable
+
+
+def test_a_failing_job_leaves_no_bar_on_the_error_line(monkeypatch, capsys):
+    """An error inside a job with an open bar: the bar is closed before the message."""
+    from analysis import progress
+
+    monkeypatch.setenv("SHAKENV_PROGRESS", "1")
+    bar = progress.progress_bar(total=10, desc="job")
+    bar.update(3)
+    from agents.cli import _error_line
+
+    _error_line("test", "boom")
+    err = capsys.readouterr().err
+    assert err.endswith("shakenv test: error: boom\n")
+    assert err.splitlines()[-1] == "shakenv test: error: boom"
+    assert not progress._open
+    assert sys.stderr is not None
