@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shakenv.column import Column
+from shakenv.column import Column, show
 
 __all__ = ["Agent", "DriveSpace", "EpisodeRecord", "RandomAgent", "ScanAgent",
            "ScriptedAgent", "StepResult", "TrialRecord", "column_from_info", "BASELINES",
@@ -290,7 +290,7 @@ def scan_allocation(budget: int, n_frequencies: int | None = None) -> tuple[int,
     the frequency with the lowest separating Gamma.
     """
     if budget < 1:
-        raise ValueError(f"budget must be >= 1, got {budget!r}")
+        raise ValueError(f"budget must be >= 1, got {show(budget)}")
     n_f = n_frequencies if n_frequencies is not None else max(1, round(math.sqrt(budget / 2)))
     n_f = min(max(int(n_f), 1), budget)
     return n_f, budget // n_f
@@ -460,7 +460,7 @@ class ScriptedAgent(Agent):
     def __init__(self, span: float = 1.3, overshoot: float = 0.005, tol_a: float = 0.02,
                  tol_c: float = 0.002) -> None:
         if span <= 1:
-            raise ValueError(f"span must be > 1, got {span!r}")
+            raise ValueError(f"span must be > 1, got {show(span)}")
         self.span, self.overshoot, self.tol_a, self.tol_c = span, overshoot, tol_a, tol_c
 
     def _probe_gamma(self, th: _Threshold) -> float:

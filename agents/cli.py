@@ -62,6 +62,21 @@ def _add_demo(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _count(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi] (counts that would otherwise run unbounded)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {value}")
+        return value
+
+    parse.__name__ = "int"
+    return parse
+
+
 def _json_dict(text: str) -> dict:
     import json
 
@@ -83,7 +98,7 @@ def _add_train(sub) -> None:
         "Writes model.zip, vecnormalize.pkl, checkpoints/, best/, eval/ and "
         "train_config.json into --out.")
     p.add_argument("--algo", required=True, choices=["ppo", "sac"], help="algorithm")
-    p.add_argument("--timesteps", type=int, default=None,
+    p.add_argument("--timesteps", type=_count(1, 10**10), default=None,
                    help="total env timesteps (trials), counting resumed runs (default: the "
                    "YAML's n_timesteps)")
     p.add_argument("--env-kwargs", type=_json_dict, default=None,
@@ -93,23 +108,23 @@ def _add_train(sub) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue from the latest checkpoint (or final model) in --out")
     p.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in --out/tb")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    p.add_argument("--n-envs", type=int, default=None,
+    p.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="seed (default 0)")
+    p.add_argument("--n-envs", type=_count(1, 4096), default=None,
                    help="sub-envs of the batched env (default: the YAML's n_envs)")
     p.add_argument("--hyperparams", default=None,
                    help="YAML file (default agents/hyperparams/<algo>.yml)")
-    p.add_argument("--eval-freq", type=int, default=2000,
+    p.add_argument("--eval-freq", type=_count(0, 10**10), default=2000,
                    help="evaluate on the validation columns every this many timesteps "
                    "(0: never; default 2000)")
-    p.add_argument("--eval-columns", type=int, default=4,
+    p.add_argument("--eval-columns", type=_count(1, 1000), default=4,
                    help="validation columns of the evaluation callback (default 4)")
-    p.add_argument("--checkpoint-freq", type=int, default=5000,
+    p.add_argument("--checkpoint-freq", type=_count(0, 10**10), default=5000,
                    help="checkpoint every this many timesteps (0: never; default 5000)")
     p.add_argument("--max-minutes", type=float, default=None,
                    help="stop after this many wall-clock minutes of learning (a budget on a "
                    "shared machine; the model is saved; --resume continues)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--verbose", type=int, default=0, help="stable-baselines3 verbosity")
+    p.add_argument("--verbose", type=_count(0, 2), default=0, help="stable-baselines3 verbosity")
 
     def run(args) -> int:
         from agents.sb3_agents import train
@@ -145,31 +160,33 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--agent", nargs="+", action="extend", required=True,
                    help="random, scan, scripted, or a path to a saved model (folder or .zip), "
                    "optionally NAME=PATH; several allowed")
-    p.add_argument("--episodes", type=int, default=4,
+    p.add_argument("--episodes", type=_count(1, 100_000), default=4,
                    help="episodes per agent and column (default 4; seeds --seed, --seed+1, ...)")
     p.add_argument("--columns", nargs="+", action="extend", choices=["paper", "randomized"],
                    help="column sets (default paper)")
-    p.add_argument("--n-columns", type=int, default=5,
+    p.add_argument("--n-columns", type=_count(1, 10_000), default=5,
                    help="held-out randomized columns (default 5)")
-    p.add_argument("--column-seed", type=int, default=None,
+    p.add_argument("--column-seed", type=_count(0, 2**32 - 1), default=None,
                    help="seed of the held-out columns (default agents.evaluate."
                    "TEST_COLUMN_SEED = 20000, disjoint from training and validation)")
-    p.add_argument("--seed", type=int, default=0, help="first episode seed (default 0)")
-    p.add_argument("--budget", type=int, default=None, help="trials per episode (default 32)")
+    p.add_argument("--seed", type=_count(0, 2**32 - 1), default=0,
+                   help="first episode seed (default 0)")
+    p.add_argument("--budget", type=_count(1, 10**6), default=None,
+                   help="trials per episode (default 32)")
     p.add_argument("--env-kwargs", type=_json_dict, default=None,
                    help='BeadColumnEnv arguments as JSON (default {"model": "auto"})')
     p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     p.add_argument("--cache-dir", default="out/cache",
                    help="cache of simulated minima (default out/cache)")
-    p.add_argument("--grid-dense", type=int, default=None,
+    p.add_argument("--grid-dense", type=_count(0, 10_000), default=None,
                    help="frequencies of the simulated minimum's dense window (default 24)")
-    p.add_argument("--grid-coarse", type=int, default=None,
+    p.add_argument("--grid-coarse", type=_count(0, 10_000), default=None,
                    help="frequencies across the whole range (default 10)")
-    p.add_argument("--grid-second", type=int, default=None,
+    p.add_argument("--grid-second", type=_count(0, 10_000), default=None,
                    help="frequencies around the second resonance (default 8)")
     p.add_argument("--no-refine", action="store_true",
                    help="no bounded refinement of the simulated minimum")
-    p.add_argument("--panels", type=int, default=3,
+    p.add_argument("--panels", type=_count(0, 100), default=3,
                    help="randomized columns drawn in the figure (default 3)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

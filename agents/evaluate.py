@@ -42,7 +42,7 @@ from analysis.score import (
     score_episode,
     simulated_minimum,
 )
-from shakenv.column import Column
+from shakenv.column import Column, show
 from shakenv.env import BeadColumnEnv, ColumnDistribution
 
 __all__ = ["COLUMN_SETS", "Evaluation", "TEST_COLUMN_SEED", "column_set", "evaluate_agents",
@@ -58,7 +58,7 @@ def held_out_columns(n: int, seed: int = TEST_COLUMN_SEED,
     """``n`` columns drawn from ``distribution`` (default ``ColumnDistribution()``) with
     ``numpy.random.default_rng(seed)``: a fixed list for a given seed."""
     if n < 1:
-        raise ValueError(f"n_columns must be >= 1, got {n!r}")
+        raise ValueError(f"n_columns must be >= 1, got {show(n)}")
     dist = distribution or ColumnDistribution()
     rng = np.random.default_rng(seed)
     return [dist.sample(rng) for _ in range(n)]
@@ -223,7 +223,7 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     from analysis.progress import progress_bar
 
     if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes!r}")
+        raise ValueError(f"episodes must be >= 1, got {show(episodes)}")
     specs = [a if isinstance(a, str) else a.name for a in agents]
     objs = [load_agent(a) if isinstance(a, str) else a for a in agents]
     names = _unique_names(objs, specs)

@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 
 from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv.column import ParameterTypeError, check_positive
+from shakenv.column import ParameterTypeError, check_positive, show
 from shakenv.continuum import inverse_response as continuum_inverse_response
 from shakenv.linear import check_omega, eigenfrequencies
 from shakenv.simulate import check_options
@@ -371,7 +371,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     omega = check_positive("omega", omega, unit="rad/s")
     rtol = check_positive("rtol", rtol)
     if rtol >= 1:
-        raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
+        raise ValueError(f"rtol must lie in (0, 1), got {show(rtol)}")
     if criterion not in ("geometric", "force"):
         raise ValueError(f"criterion must be 'geometric' or 'force', got {criterion!r}")
     if model not in MODELS:
@@ -435,7 +435,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
             b_lo, b_hi = (check_positive("bracket", b, allow_zero=True) for b in bracket)
             if not b_lo < b_hi:
                 raise ValueError(f"bracket must be (Gamma-, Gamma+) with Gamma- < Gamma+, "
-                                 f"got {bracket!r}")
+                                 f"got {tuple(show(b) for b in bracket)}")
             a_lo, a_hi = b_lo * amp_of, b_hi * amp_of
             ok = (a_lo == 0 or cnt.margin(a_lo) >= 0) and cnt.margin(a_hi) < 0
             br = (a_lo, a_hi) if ok else None

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shakenv.column import Column
+from shakenv.column import Column, show
 
 __all__ = ["EpisodeScore", "MinimumGrid", "SimulatedMinimum", "Summary", "aggregate_scores",
            "cache_key", "median_trials", "minimum_grid_omegas", "score_episode",
@@ -123,7 +123,7 @@ def score_episode(gammas: Sequence[float], separated: Sequence[bool], *,
     """
     for name, v in (("simulated_min", simulated_min), ("theory_min", theory_min)):
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+            raise ValueError(f"{name} must be finite and > 0, got {show(v)}")
     seps = [float(g) for g, s in zip(gammas, separated, strict=True) if s]
     success = bool(seps)
     best = min(seps) if success else float(gamma_none)
@@ -232,13 +232,13 @@ class MinimumGrid:
         for name in ("n_dense", "n_second", "n_coarse", "refine_evals"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
+                raise ValueError(f"{name} must be an integer >= 0, got {show(v)}")
         if self.n_dense + self.n_coarse < 1:
             raise ValueError("the grid needs at least one frequency (n_dense + n_coarse >= 1)")
         if not (math.isfinite(self.span) and self.span > 1):
-            raise ValueError(f"span must be > 1, got {self.span!r}")
+            raise ValueError(f"span must be > 1, got {show(self.span)}")
         if not (0 < self.rtol < 1):
-            raise ValueError(f"rtol must lie in (0, 1), got {self.rtol!r}")
+            raise ValueError(f"rtol must lie in (0, 1), got {show(self.rtol)}")
 
 
 def minimum_grid_omegas(column: Column, omega_range: tuple[float, float],

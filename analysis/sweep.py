@@ -127,6 +127,10 @@ _PAPER = Column.paper()
 _ENUM_ORDER = ("n_beads", "length", "kappa", "beta", "criterion", "omega")
 
 
+#: Most points of one spec (each is a critical-drive search; the ids are held in memory).
+MAX_POINTS = 1_000_000
+
+
 class StoreLockedError(RuntimeError):
     """The store is being written by another sweep."""
 
@@ -153,7 +157,7 @@ def _axis_value(name: str, i: int, v: Any) -> Any:
     allow_zero, unit = rules[name]
     if x < 0 or (x == 0 and not allow_zero):
         raise ValueError(f"{where} must be finite and {'>= 0' if allow_zero else '> 0'} "
-                         f"{unit}, got {v!r}")
+                         f"{unit}, got {show(v)}")
     return x
 
 
@@ -207,10 +211,9 @@ def _expand_range(name: str, v: Any) -> Any:
     if set(v) - allowed or not {"start", "stop", "num"} <= set(v):
         raise ValueError(f"sweep spec: {name} as a range needs keys start, stop, num "
                          f"(optional spacing: linear|log), got {sorted(v)}")
-    start, stop = (check_finite(f"{name}.{k}", float(v[k])) for k in ("start", "stop"))
-    num = v["num"]
-    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-        raise ValueError(f"sweep spec: {name}.num must be an integer >= 1, got {num!r}")
+    start, stop = (check_finite(f"sweep spec: {name}.{k}", _number(v[k]))
+                   for k in ("start", "stop"))
+    num = check_int(f"sweep spec: {name}.num", v["num"], minimum=1, maximum=MAX_POINTS)
     spacing = v.get("spacing", "linear")
     if spacing == "linear":
         return np.linspace(start, stop, num).tolist()
@@ -274,6 +277,9 @@ class SweepSpec:
             raise ValueError(f"sweep spec: layout must be one of {LAYOUTS}, got {self.layout!r}")
         for name in AXES:
             raw = _as_tuple(getattr(self, name))
+            if len(raw) > MAX_POINTS:
+                raise ValueError(f"sweep spec: {name} has {len(raw)} values; at most "
+                                 f"{MAX_POINTS:.0e}")
             if not raw:
                 raise ValueError(f"sweep spec: {name} is empty; give at least one value")
             vals = tuple(_axis_value(name, i, v) for i, v in enumerate(raw))
@@ -282,6 +288,11 @@ class SweepSpec:
                 raise ValueError(f"sweep spec: {name} repeats the value {dup!r}; a grid axis "
                                  "must have distinct values")
             object.__setattr__(self, name, vals)
+        if self.layout == "grid":
+            size = math.prod(len(getattr(self, n)) for n in AXES)
+            if size > MAX_POINTS:
+                raise ValueError(f"sweep spec: the grid has {size:.3g} points; at most "
+                                 f"{MAX_POINTS:.0e} (split it into several sweeps)")
         if self.layout == "list":
             lengths = {n: len(getattr(self, n)) for n in AXES if len(getattr(self, n)) > 1}
             if len(set(lengths.values())) > 1:
@@ -290,11 +301,11 @@ class SweepSpec:
         grav = check_finite("sweep spec: gravity", self.gravity)
         if grav <= 0:
             raise ValueError(f"sweep spec: gravity must be finite and > 0 m/s², "
-                             f"got {self.gravity!r}")
+                             f"got {show(self.gravity)}")
         object.__setattr__(self, "gravity", grav)
         rtol = check_finite("sweep spec: rtol", self.rtol)
         if not 0 < rtol < 1:
-            raise ValueError(f"sweep spec: rtol must lie in (0, 1), got {self.rtol!r}")
+            raise ValueError(f"sweep spec: rtol must lie in (0, 1), got {show(self.rtol)}")
         object.__setattr__(self, "rtol", rtol)
         if self.model not in MODELS:
             raise ValueError(f"sweep spec: model must be one of {MODELS}, got {self.model!r}")
@@ -304,7 +315,7 @@ class SweepSpec:
         mg = check_finite("sweep spec: max_gamma", self.max_gamma)
         if mg <= 0:
             raise ValueError(f"sweep spec: max_gamma must be finite and > 0, "
-                             f"got {self.max_gamma!r}")
+                             f"got {show(self.max_gamma)}")
         object.__setattr__(self, "max_gamma", mg)
         opts = (dict(self.sim_options) if isinstance(self.sim_options, Mapping)
                 else dict(tuple(kv) for kv in self.sim_options))
@@ -801,8 +812,7 @@ def run_sweep(spec: SweepSpec, store: str | os.PathLike, *, executor: str = "aut
     t0 = time.perf_counter()
     if not isinstance(spec, SweepSpec):
         raise ValueError(f"spec must be a SweepSpec, got {type(spec).__name__}")
-    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
-        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    n_workers = check_int("n_workers", n_workers, minimum=1, maximum=1024)
     used = _choose_executor(executor, scheduler, spec.model)
     # the resolved path: a symlink to a running store must meet that store's lock
     path = check_store(store, must_exist=False)
@@ -880,10 +890,20 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         raise ValueError("give --omega or --omega-range, not both")
     if args.omega_range is not None:
         lo, hi, num = args.omega_range
-        n = float(num)
-        if not n.is_integer() or n < 1:
-            raise ValueError(f"--omega-range COUNT must be an integer >= 1, got {num!r}")
-        over["omega"] = np.linspace(float(lo), float(hi), int(n)).tolist()
+        try:
+            n = float(num)
+        except ValueError:
+            raise ValueError(f"--omega-range COUNT must be an integer >= 1, got {num!r}"
+                             ) from None
+        if not n.is_integer() or not 1 <= n <= MAX_POINTS:
+            raise ValueError(f"--omega-range COUNT must be an integer >= 1 and <= "
+                             f"{MAX_POINTS}, got {num!r}")
+        try:
+            lo, hi = float(lo), float(hi)
+        except ValueError:
+            raise ValueError(f"--omega-range MIN MAX must be numbers in rad/s, got {lo!r} "
+                             f"and {hi!r}") from None
+        over["omega"] = np.linspace(lo, hi, int(n)).tolist()
     for a in AXES:
         v = getattr(args, a, None)
         if v is not None and a not in over:
@@ -955,7 +975,8 @@ def add_cmd_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     e = p.add_argument_group("execution")
     e.add_argument("--executor", choices=EXECUTORS, default="auto")
     e.add_argument("--scheduler", help="address of a running dask scheduler (tcp://host:port)")
-    e.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    e.add_argument("--workers", type=int, default=2,
+                   help="LocalCluster workers (default 2, at most 1024)")
     e.add_argument("--retry-errors", action="store_true",
                    help="re-run the points stored with status error (once)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -256,7 +256,7 @@ class Column:
         y = check_positive("young_modulus", young_modulus, unit="Pa")
         nu = check_finite("poisson_ratio", poisson_ratio)
         if not -1.0 < nu <= 0.5:
-            raise ValueError(f"poisson_ratio must lie in (-1, 0.5], got {poisson_ratio!r}")
+            raise ValueError(f"poisson_ratio must lie in (-1, 0.5], got {show(poisson_ratio)}")
         rho = check_positive("density", density, unit="kg/m³")
         a = check_positive("dissipation_time", dissipation_time, allow_zero=True, unit="s")
         kappa = 2.0 * y / (math.pi * rho * (1.0 - nu * nu))

@@ -304,7 +304,8 @@ class BeadColumnEnv(gym.Env):
       `max_episode_steps`, so pass `budget=` rather than `max_episode_steps=`). Stepping
       a finished episode without `reset` raises RuntimeError.
     * Termination: only on failure: a simulation that is refused (a `ValueError` from
-      `simulate`, e.g. over its `max_bead_steps` budget), unstable (`SimResult.stable`
+      `simulate`, e.g. over its `max_bead_steps` budget or a beta beyond the simulator's
+      validity range), unstable (`SimResult.stable`
       False after simulate's own retries) or without a finite answer. `terminated=True`,
       `info["failure"]` says why, the observation stays finite. It is a termination, not a
       truncation, because nothing after a failed trial is bootstrapped from a state the

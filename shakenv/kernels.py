@@ -38,6 +38,15 @@ Integrators (``method`` codes)
   tridiagonal damping matrix (Thomas algorithm, O(N) per step). Second order and stable
   at any beta; only the elastic limit remains. The no-pull clamp makes the damping
   piecewise linear; an active-set iteration (usually one pass) finds the clamped contacts.
+
+Adaptive runs (``run_column_adaptive``)
+---------------------------------------
+With ``steps_per_period`` > 0 the kernel keeps a per-period record (the minima of both
+margins and of the top force, the first separation times, the response projection) in a
+ring buffer, and from ``min_steps`` on it stops at the end of any period where
+``window_error`` finds the judged margin converged (or the column far above onset), at most
+``n_steps``. The result's margins, times and response are those of the last ``window``
+periods. ``run_column`` is the same loop with exactly ``n_steps`` steps and no record.
 """
 
 from __future__ import annotations

@@ -66,7 +66,8 @@ def test_sizes_are_checked_before_allocating():
 
 @pytest.mark.parametrize("make, name", [
     (lambda: Drive.from_froude(0.3, 1e-300), "omega"),  # ZeroDivisionError before
-    (lambda: Drive(1e300, 1e300), "amplitude"),
+    (lambda: Drive(1e300, 1e10), "amplitude"),  # A0 omega² overflows
+    (lambda: Drive(1.0, 1e300), "omega"),  # omega² overflows
     (lambda: Drive(1e-3, 1e-320), "omega"),
 ])
 def test_unrepresentable_drives_are_refused(make, name):
