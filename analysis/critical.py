@@ -244,41 +244,65 @@ class _Counter:
         hi = min((a for a, m in self.points if m < 0), default=math.nan)
         return lo, hi
 
+    def _slope(self, lo: float, hi: float) -> float:
+        """-dm/dA near the threshold (> 0), from the nearest runs on either side whose margins
+        exceed three times their errors (their secant is not dominated by the errors); the
+        static column (A0 = 0, margin exactly 1) is such a run."""
+        pts = [(0.0, 1.0)] + [(a, m) for a, m in self.points
+                              if abs(m) > 3.0 * self.errors.get(a, 0.0)]
+        below = [(a, m) for a, m in pts if a <= lo and m > 0]
+        above = [(a, m) for a, m in pts if a >= hi and m < 0]
+        a1, m1 = max(below)
+        if above:
+            a2, m2 = min(above)
+        else:  # no certain separating run: the bracket's own end
+            a2, m2 = hi, dict(self.points)[hi]
+        slope = (m1 - m2) / (a2 - a1) if a2 > a1 else 0.0
+        return slope if slope > 0.0 else (1.0 - m2) / a2
+
     def error_bound(self) -> tuple[float, float, str]:
         """(relative error bound of the threshold, bracket width, what is uncertain).
 
-        The bracket width (A+ - A-) / A+, plus, where an end's verdict is uncertain (its
-        margin error exceeds |margin|), how far that error moves the sign change:
-        error / (|secant slope| A+). Every run below the bracket must hold beyond doubt
-        (margin > its error): one that might separate means Gamma_c may lie lower.
+        The bracket width (A+ - A-) / A+, widened where a verdict is uncertain (a margin
+        error at least |margin|): an uncertain end moves by its error over the secant slope
+        of the margin across the bracket; an uncertain run below A- (it might separate)
+        moves the lower end down to it, and further by its error over the slope. A run
+        below the bracket whose margin error is infinite makes the bound infinite: the
+        margin need not be monotone there (a multistable, chaotic or undamped column).
         """
         lo, hi = self.bracket()
         if not (math.isfinite(lo) and math.isfinite(hi)):
             return math.inf, math.inf, "no bracket"
         width = (hi - lo) / hi
         ms = dict(self.points)
+        gam = self.omega**2 / self.gravity
+        if lo > hi:
+            return math.inf, width, (f"the margin is not monotone: the column holds at Gamma = "
+                                     f"{lo * gam:.5g} above a separating Gamma = {hi * gam:.5g}")
         m_lo = ms.get(lo, 1.0)
         m_hi = ms[hi]
-        e_lo = self.errors.get(lo, 0.0)
+        slope = self._slope(lo, hi)
+        lo_eff, hi_eff, why = lo, hi, ""
         e_hi = self.errors.get(hi, 0.0)
-        slope = (m_lo - m_hi) / (hi - lo)
-        unsure = max(e_lo if e_lo >= m_lo else 0.0, e_hi if e_hi >= -m_hi else 0.0)
-        extra = unsure / (slope * hi) if unsure > 0 else 0.0
-        why = ""
-        if unsure > 0:
-            why = (f"the margin at a bracket end is uncertain (error {unsure:.2g}), which "
-                   f"widens the bound by {extra:.2g}")
-        doubtful = [a for a, m in self.points if a < lo and m <= self.errors.get(a, 0.0)]
-        if doubtful:
-            a = min(doubtful)
-            g = a * self.omega**2 / self.gravity
-            extra = math.inf
-            why = (f"the run at Gamma = {g:.5g}, below the bracket, holds only within its "
-                   f"margin error ({ms[a]:.3g} +- {self.errors[a]:.2g}"
-                   + (f"; {self.notes[a]}" if a in self.notes else "")
-                   + "), so the margin may not be monotone (a multistable, chaotic or "
-                   "undamped column) and Gamma_c may be lower")
-        return width + extra, width, why
+        if e_hi >= -m_hi:
+            hi_eff = hi + e_hi / slope
+            why = f"the margin at A+ is uncertain (error {e_hi:.2g})"
+        for a, m in self.points:
+            e = self.errors.get(a, 0.0)
+            if a <= lo and e >= m and e > 0.0:  # this run might separate
+                low = a + (m - e) / slope if a < lo or e < math.inf else -math.inf
+                if low < lo_eff:
+                    lo_eff = low
+                    why = (f"the run at Gamma = {a * gam:.5g}"
+                           + (", below the bracket," if a < lo else " (A-)")
+                           + f" holds only within its margin error ({m:.3g} +- {e:.2g}"
+                           + (f"; {self.notes[a]}" if a in self.notes else "") + ")")
+                    if not math.isfinite(e):
+                        why += (", so the margin may not be monotone (a multistable, chaotic "
+                                "or undamped column) and Gamma_c may be lower")
+        if not (math.isfinite(lo_eff) and math.isfinite(hi_eff)):
+            return math.inf, width, why
+        return (hi_eff - max(lo_eff, 0.0)) / hi_eff, width, why
 
 
 def _initial_bracket(cnt: _Counter, guess: float, amp_max: float,
@@ -511,7 +535,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
                           model="nonlinear", criterion=criterion,
-                          error_bound=bound if math.isfinite(bound) else width,
+                          error_bound=bound,
                           search=search, omega=omega, message=msg)
 
 

@@ -92,7 +92,8 @@ class SimResult:
         Both are continuous through the threshold (the two branches meet at 0). Far above
         the threshold (beads flying, Gamma >~ 1) the column need not settle into a periodic
         state within the transient (a bouncing column can be chaotic), so a deep negative
-        margin there is indicative only; ``separated`` is robust.
+        margin there is indicative only; ``separated`` is robust. ``converged`` and
+        ``margin_error`` say how far the margin can be trusted.
     margin_geometric, margin_force : float
         Both margins (``margin`` is the one of ``criterion``). A run that ended early
         (``stable`` False) before its judged window reports the margins, min_top_force and
@@ -109,7 +110,8 @@ class SimResult:
     stiffness_ratio, damping_ratio : float
         Max over steps of dt omega_max / 2 and dt lambda_max (Gershgorin bounds of the
         tangent stiffness and damping matrices). The explicit scheme needs both < 1, the
-        implicit-damping scheme the first.
+        implicit-damping scheme the first < 1 and the second <= ``DAMPING_RATIO_MAX``
+        (its validity range).
     energy_initial, energy_final, max_energy : float
         Excess energy per unit mass about the static state (m²/s²), sampled.
     max_overlap_fraction : float

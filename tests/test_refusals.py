@@ -64,6 +64,14 @@ def test_sizes_are_checked_before_allocating():
     assert time.perf_counter() - t0 < 5.0  # a guard against allocating, not a benchmark
 
 
+def test_sweep_sizes_are_checked_before_allocating():
+    """Before: a sweep with n_beads 1e9 was killed by the out-of-memory killer at 24 GB."""
+    with pytest.raises(ValueError, match=r"n_beads\[0\] must be an integer >= 1 and <= "):
+        SweepSpec(omega=[100.0], n_beads=[10**9])
+    with pytest.raises(ValueError, match="at most"):  # 1e4 x 1e3: 1e7 points, refused
+        SweepSpec(omega=np.linspace(1.0, 500.0, 10_000), beta=np.linspace(0.0, 1e3, 1000))
+
+
 @pytest.mark.parametrize("make, name", [
     (lambda: Drive.from_froude(0.3, 1e-300), "omega"),  # ZeroDivisionError before
     (lambda: Drive(1e300, 1e10), "amplitude"),  # A0 omega² overflows
