@@ -279,7 +279,6 @@ class _Counter:
         if lo > hi:
             return math.inf, width, (f"the margin is not monotone: the column holds at Gamma = "
                                      f"{lo * gam:.5g} above a separating Gamma = {hi * gam:.5g}")
-        m_lo = ms.get(lo, 1.0)
         m_hi = ms[hi]
         slope = self._slope(lo, hi)
         lo_eff, hi_eff, why = lo, hi, ""
