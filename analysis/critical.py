@@ -26,16 +26,17 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
-from tqdm.auto import tqdm
 
-from shakenv import Column, Drive
-from shakenv.column import check_positive
-from shakenv.linear import check_omega
+from analysis.progress import progress_bar
+from shakenv import Column, Drive, linear_response
+from shakenv.column import ParameterTypeError, check_positive, show
+from shakenv.linear import check_omega, eigenfrequencies
 from shakenv.models import MODELS, Model, get_model
 from shakenv.models.base import check_criterion
 from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
 from shakenv.models.bounds import linear_threshold, model_error_bounds
 from shakenv.models.timedomain import SIM_OPTIONS
+from shakenv.simulate import check_options
 
 __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
            "model_error_bounds", "MODELS", "SEARCHES", "check_sim_options"]
@@ -43,6 +44,15 @@ __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_thresh
 SEARCHES = ("brent", "bisect")
 SECANT_OVERSHOOT = 0.02  # relative overshoot of the bracketing secant steps
 SECANT_MIN_STEP = 0.01  # smallest bracketing step, relative to the amplitude
+# Above Gamma = 1 the table out-accelerates gravity, the column leaves it and the margin can
+# jump (a subcritical onset: +0.4 to -300 between Gamma 2.75 and 2.8 at N = 20,
+# beta = 3000, w0 = 100 rad/s) or come back above 0 (the same column holds again near
+# Gamma = 4.9): a secant extrapolation must not step over such a window, so bracketing
+# steps there grow the amplitude by at most this fraction.
+FLYING_STEP = 0.25
+#: The simulations of a search judge their margins to this fraction of rtol (the margin
+#: falls from 1 at A0 = 0 to 0 at onset, so a margin error e moves Gamma_c by ~e relative).
+MARGIN_TOL_PER_RTOL = 0.1
 
 
 @dataclass(frozen=True)
@@ -65,16 +75,22 @@ class CriticalResult:
     wall_time : float
         Wall-clock time of the whole search (s).
     converged : bool
-        The bracket met rtol and every run was stable.
+        A search: the error bound is below rtol, every run was stable and converged where
+        it mattered (see ``critical_froude``). A direct threshold: the model's own
+        convergence (the periodic model: its truncation error meets rtol, the orbit is
+        stable and every contact holds; the closed forms: the value is finite and at most
+        max_gamma, ``error_bound`` says how far it may be from the nonlinear onset).
     model : str
         The model that answered ("timedomain", "periodic", "linear", "continuum", or
         the name of a user's model class).
     criterion : str
         "geometric" or "force".
     error_bound : float
-        Relative error bound of ``gamma``: the bracket width (A+ - A-) / A+ for the
-        nonlinear model (the model's own threshold lies inside), the derived bound of
-        ``model_error_bounds`` against the nonlinear onset for linear and continuum.
+        Relative error bound of ``gamma``: for a search the bracket width (A+ - A-) / A+
+        (the model's own threshold lies inside), widened where a bracket end's margin is
+        uncertain by its margin error over the margin's slope; the periodic model's
+        estimate of its truncation error; for the closed forms the derived bound of
+        ``model_error_bounds`` against the nonlinear onset.
     search : str
         "brent", "bisect" or "none".
     omega : float
@@ -111,13 +127,10 @@ class CriticalResult:
 
 
 def check_sim_options(sim_options: dict | None) -> dict:
-    """The time-domain options of a search (keys of ``SIM_OPTIONS``); unknown keys raise."""
-    opts = dict(sim_options or {})
-    unknown = set(opts) - set(SIM_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown simulation option(s) {sorted(unknown)}; allowed: "
-                         f"{sorted(SIM_OPTIONS)}")
-    return opts
+    """Names, types and ranges of the time-domain options (``SIM_OPTIONS``), checked before
+    any run (``shakenv.simulate.check_options``)."""
+    return check_options(sim_options, where="simulation option",
+                         allowed=tuple(sorted(SIM_OPTIONS)))
 
 
 class _BracketClosed(Exception):
@@ -127,7 +140,9 @@ class _BracketClosed(Exception):
 class _Counter:
     """Evaluates the margin for one search and keeps the bookkeeping.
 
-    ``run(amplitude) -> (margin, simulated_time, stable)`` does one integration.
+    ``run(amplitude)`` does one integration and returns ``(margin, simulated_time,
+    stable)`` or ``(margin, simulated_time, stable, margin_error)`` (the estimated error
+    of the margin, 0 when the caller vouches for it).
     """
 
     def __init__(self, run, omega: float, gravity: float, bar):
@@ -136,16 +151,26 @@ class _Counter:
         self.sim_time = 0.0
         self.all_stable = True
         self.points: list[tuple[float, float]] = []  # (amplitude, margin)
+        self.errors: dict[float, float] = {0.0: 0.0}  # amplitude -> margin error
+        self.notes: dict[float, str] = {}  # amplitude -> why its run did not converge
 
     def margin(self, amp: float) -> float:
         for a, m in self.points:  # scipy re-evaluates the bracket ends: never twice
             if a == amp:
                 return m
-        m, sim_time, stable = self.run(amp)
+        out = self.run(amp)
+        m, sim_time, stable = out[0], out[1], out[2]
+        err = float(out[3]) if len(out) > 3 else 0.0
+        if len(out) > 4 and out[4]:
+            self.notes[amp] = str(out[4])
+        m = float(m)
+        if not math.isfinite(m):
+            raise ValueError(f"the margin function returned {m!r} at amplitude {amp!r} m")
         self.n += 1
-        self.sim_time += sim_time
+        self.sim_time += float(sim_time)
         self.all_stable &= bool(stable)
         self.points.append((amp, m))
+        self.errors[amp] = err if math.isfinite(err) else math.inf
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.gravity:.5g}")
@@ -157,16 +182,79 @@ class _Counter:
         hi = min((a for a, m in self.points if m < 0), default=math.nan)
         return lo, hi
 
+    def _slope(self, lo: float, hi: float) -> float:
+        """-dm/dA near the threshold (> 0), from the nearest runs on either side whose margins
+        exceed three times their errors (their secant is not dominated by the errors); the
+        static column (A0 = 0, margin exactly 1) is such a run."""
+        pts = [(0.0, 1.0)] + [(a, m) for a, m in self.points
+                              if abs(m) > 3.0 * self.errors.get(a, 0.0)]
+        below = [(a, m) for a, m in pts if a <= lo and m > 0]
+        above = [(a, m) for a, m in pts if a >= hi and m < 0]
+        a1, m1 = max(below)
+        if above:
+            a2, m2 = min(above)
+        else:  # no certain separating run: the bracket's own end
+            a2, m2 = hi, dict(self.points)[hi]
+        slope = (m1 - m2) / (a2 - a1) if a2 > a1 else 0.0
+        return slope if slope > 0.0 else (1.0 - m2) / a2
 
-def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float, float] | None:
+    def error_bound(self) -> tuple[float, float, str]:
+        """(relative error bound of the threshold, bracket width, what is uncertain).
+
+        The bracket width (A+ - A-) / A+, widened where a verdict is uncertain (a margin
+        error at least |margin|): an uncertain end moves by its error over the secant slope
+        of the margin across the bracket; an uncertain run below A- (it might separate)
+        moves the lower end down to it, and further by its error over the slope. A run
+        below the bracket whose margin error is infinite makes the bound infinite: the
+        margin need not be monotone there (a multistable, chaotic or undamped column).
+        """
+        lo, hi = self.bracket()
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            return math.inf, math.inf, "no bracket"
+        width = (hi - lo) / hi
+        ms = dict(self.points)
+        gam = self.omega**2 / self.gravity
+        if lo > hi:
+            return math.inf, width, (f"the margin is not monotone: the column holds at Gamma = "
+                                     f"{lo * gam:.5g} above a separating Gamma = {hi * gam:.5g}")
+        m_hi = ms[hi]
+        slope = self._slope(lo, hi)
+        lo_eff, hi_eff, why = lo, hi, ""
+        e_hi = self.errors.get(hi, 0.0)
+        if e_hi >= -m_hi:
+            hi_eff = hi + e_hi / slope
+            why = f"the margin at A+ is uncertain (error {e_hi:.2g})"
+        for a, m in self.points:
+            e = self.errors.get(a, 0.0)
+            if a <= lo and e >= m and e > 0.0:  # this run might separate
+                low = a + (m - e) / slope if a < lo or e < math.inf else -math.inf
+                if low < lo_eff:
+                    lo_eff = low
+                    why = (f"the run at Gamma = {a * gam:.5g}"
+                           + (", below the bracket," if a < lo else " (A-)")
+                           + f" holds only within its margin error ({m:.3g} +- {e:.2g}"
+                           + (f"; {self.notes[a]}" if a in self.notes else "") + ")")
+                    if not math.isfinite(e):
+                        why += (", so the margin may not be monotone (a multistable, chaotic "
+                                "or undamped column) and Gamma_c may be lower")
+        if not (math.isfinite(lo_eff) and math.isfinite(hi_eff)):
+            return math.inf, width, why
+        return (hi_eff - max(lo_eff, 0.0)) / hi_eff, width, why
+
+
+def _initial_bracket(cnt: _Counter, guess: float, amp_max: float,
+                     amp_flying: float = math.inf) -> tuple[float, float] | None:
     """A sign-change bracket of the margin, grown by secant steps from the linear guess.
 
     The margin is exactly 1 at A0 = 0 (the static column), a free first point, and close
     to linear in A0 below the threshold; each secant step overshoots by a little so that
-    the sign change is usually found by the second simulation.
+    the sign change is usually found by the second simulation. Beyond ``amp_flying``
+    (Gamma = 1) a step grows the amplitude by at most ``FLYING_STEP``.
     """
     a_prev, m_prev = 0.0, 1.0
     a = min(guess, amp_max)
+    if not a > 0.0:  # a zero (or non-finite) linear threshold: start from a small drive
+        a = min(1e-3 * amp_flying, amp_max)
     while True:
         m = cnt.margin(a)
         if m < 0:
@@ -176,54 +264,76 @@ def _initial_bracket(cnt: _Counter, guess: float, amp_max: float) -> tuple[float
         slope = (m - m_prev) / (a - a_prev)
         step = -m / slope * (1.0 + SECANT_OVERSHOOT) if slope < 0 else math.inf
         a_prev, m_prev = a, m
-        a = min(a + min(max(step, SECANT_MIN_STEP * a), a), amp_max)
+        nxt = a + min(max(step, SECANT_MIN_STEP * a), a)
+        if nxt > amp_flying:
+            nxt = min(nxt, max(amp_flying, (1.0 + FLYING_STEP) * a))
+        a = min(nxt, amp_max)
 
 
-def _model(model, model_options: dict | None, sim_options: dict | None) -> Model:
-    """The model of a search; ``sim_options`` configure its time-domain part."""
+def _model(model, model_options: dict | None, sim_options: dict | None,
+           rtol: float) -> Model:
+    """The model of a search; ``sim_options`` configure its time-domain part, whose runs
+    judge their margins to ``MARGIN_TOL_PER_RTOL`` rtol unless told otherwise."""
     opts = dict(model_options or {})
     sim = check_sim_options(sim_options)
-    if sim:
-        if isinstance(model, Model):
+    if isinstance(model, Model):
+        if sim:
             raise ValueError("sim_options cannot be combined with a model instance; "
                              "configure the instance instead")
-        name = model if isinstance(model, str) else getattr(model, "name", "")
-        name = {"nonlinear": "timedomain"}.get(name, name)
-        if name == "timedomain":
-            opts = {**opts, **sim}
-        elif name == "auto":
-            per = dict(opts.get("model_options") or {})
-            per["timedomain"] = {**per.get("timedomain", {}), **sim}
-            opts["model_options"] = per
-        else:
-            raise ValueError(f"sim_options apply to the time-domain model, not to {model!r}")
+        return get_model(model, **opts)
+    name = model if isinstance(model, str) else getattr(model, "name", "")
+    name = {"nonlinear": "timedomain"}.get(name, name)
+    if name in ("timedomain", "auto"):
+        sim.setdefault("margin_tol", MARGIN_TOL_PER_RTOL * rtol)
+    if name == "timedomain":
+        opts = {**opts, **sim}
+    elif name == "auto":
+        per = dict(opts.get("model_options") or {})
+        per["timedomain"] = {**sim, **per.get("timedomain", {})}
+        opts["model_options"] = per
+    elif sim:
+        raise ValueError(f"sim_options apply to the time-domain model, not to {model!r}")
     return get_model(model, **opts)
 
 
 def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion: str,
             search: str, progress: bool, max_gamma: float,
             bracket: tuple[float, float] | None, t0: float) -> CriticalResult:
-    """Bracketing search on the margin of ``mdl.evaluate`` (models without a threshold)."""
+    """Bracketing search on the margin of ``mdl.evaluate`` (models without a threshold).
+
+    Each evaluation gives the margin, its error (``Answer.error_bound``: the time-domain
+    run's margin error) and whether the computation was stable; uncertain verdicts widen
+    the error bound instead of failing the search (``_Counter.error_bound``).
+    """
     g = column.gravity
-    bar = tqdm(desc=f"Gamma_c at {omega:g} rad/s", unit="run", leave=False) if progress else None
+    w2 = omega * omega
+    amp_of = g / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
+    if not (math.isfinite(amp_of) and amp_of > 0.0):
+        raise ValueError(f"omega = {show(omega)} rad/s: g / omega² = {show(amp_of)} m is not "
+                         "a representable amplitude scale")
+    bar = progress_bar(desc=f"Gamma_c at {omega:g} rad/s", unit="run", leave=False,
+                       enabled=progress)
     try:
-        def run(amp: float) -> tuple[float, float, bool]:
+        def run(amp: float) -> tuple:
             ans = mdl.evaluate(column, Drive(amp, omega), criterion)
-            return ans.margin, ans.cost, ans.converged
+            note = "" if ans.converged else ans.message
+            return ans.margin, ans.cost, ans.stable, ans.error_bound, note
 
         cnt = _Counter(run, omega, g, bar)
-        guess = linear_threshold(column, omega) * g / omega**2
-        amp_max = max_gamma * g / omega**2
+        with np.errstate(all="ignore"):
+            guess = linear_threshold(column, omega) * amp_of
+        amp_max = max_gamma * amp_of
         if bracket is not None:
             b_lo, b_hi = (check_positive("bracket", b, allow_zero=True) for b in bracket)
             if not b_lo < b_hi:
                 raise ValueError(f"bracket must be (Gamma-, Gamma+) with Gamma- < Gamma+, "
-                                 f"got {bracket!r}")
-            a_lo, a_hi = b_lo * g / omega**2, b_hi * g / omega**2
+                                 f"got {tuple(show(b) for b in bracket)}")
+            a_lo, a_hi = b_lo * amp_of, b_hi * amp_of
             ok = (a_lo == 0 or cnt.margin(a_lo) >= 0) and cnt.margin(a_hi) < 0
             br = (a_lo, a_hi) if ok else None
         else:
-            br = _initial_bracket(cnt, min(guess, amp_max), amp_max)
+            br = _initial_bracket(cnt, min(guess, amp_max) if math.isfinite(guess) else 0.0,
+                                  amp_max, amp_flying=amp_of)
         if br is None:
             return CriticalResult(
                 gamma=max_gamma, amplitude=amp_max,
@@ -248,8 +358,7 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                 if a == 0.0:
                     return 1.0
                 m = cnt.margin(a)
-                b_lo, b_hi = cnt.bracket()
-                if (b_hi - b_lo) / b_hi < rtol:
+                if cnt.error_bound()[0] < rtol:
                     raise _BracketClosed(a)
                 return m
 
@@ -259,13 +368,13 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             except _BracketClosed:
                 b_lo, b_hi = cnt.bracket()
                 # linear interpolation of the margin inside the closed bracket
-                m_lo = dict(cnt.points)[b_lo]
+                m_lo = dict(cnt.points).get(b_lo, 1.0)
                 m_hi = dict(cnt.points)[b_hi]
                 root = b_lo + (b_hi - b_lo) * m_lo / (m_lo - m_hi)
             step = 0.4 * rtol * root
             for _ in range(8):
                 lo, hi = cnt.bracket()
-                if (hi - lo) / hi < rtol:
+                if cnt.error_bound()[0] < rtol or (hi - lo) / hi < 0.1 * rtol:
                     break
                 # probe just beside the root estimate, on the side where the bracket is wide
                 a = root - step if root - lo > hi - root else root + step
@@ -276,16 +385,42 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
     finally:
         if bar is not None:
             bar.close()
-    width = (hi - lo) / hi
-    converged = bool(width < rtol and cnt.all_stable)
-    msg = "converged" if converged else (
-        "a run that did not converge" if not cnt.all_stable
-        else f"bracket width {width:.2g} >= rtol")
-    return CriticalResult(gamma=root * omega**2 / g, amplitude=root, bracket=(lo, hi),
+    bound, width, why = cnt.error_bound()
+    converged = bool(bound < rtol and cnt.all_stable)
+    if converged:
+        msg = "converged"
+    elif not cnt.all_stable:
+        msg = "an unstable run"
+    elif why:
+        msg = f"not converged: {why}"
+    else:
+        msg = f"not converged: bracket width {width:.2g} >= rtol {rtol:g}"
+    notes = [cnt.notes[a] for a in (lo, hi) if a in cnt.notes]
+    if not converged and notes and not why.startswith("the run at"):
+        msg += f" (bracket end: {notes[0]})"
+    if not converged and column.beta == 0.0:
+        msg += "; " + _undamped_note(column, omega)
+    return CriticalResult(gamma=root / amp_of, amplitude=root, bracket=(lo, hi),
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
-                          model=mdl.name, criterion=criterion, error_bound=width,
+                          model=mdl.name, criterion=criterion, error_bound=bound,
                           search=search, omega=omega, message=msg, n_evaluations=cnt.n)
+
+
+def _undamped_note(column: Column, omega: float) -> str:
+    """What to say about a search on an undamped column (and near which resonance)."""
+    note = ("no damping (beta = 0): transients never decay, so the simulated onset depends "
+            "on the run's start and length")
+    w_k = eigenfrequencies(column)
+    k = int(np.argmin(np.abs(w_k - omega)))
+    dist = abs(omega / w_k[k] - 1.0)
+    with np.errstate(all="ignore"):
+        lin = float(1.0 / np.abs(linear_response(column, omega)))
+    if lin < 1e-2:
+        note = (f"omega = {omega:.8g} rad/s is {dist:.1e} from the undamped resonance "
+                f"w_{k + 1} = {w_k[k]:.8g} rad/s (linear threshold {lin:.2g}): no steady "
+                f"state there; " + note)
+    return note
 
 
 def _from_threshold(thr, t0: float) -> CriticalResult:
@@ -331,27 +466,35 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         Both ends are run; if they do not bracket a separation the result says so.
     sim_options : dict, optional
         Options of the time-domain model (``shakenv.simulate``'s periods, method, dt,
-        start, transient, max_bead_steps), also when ``auto`` falls back on it; unknown
-        keys raise ValueError.
+        start, transient, max_bead_steps, margin_tol; default margin_tol
+        ``MARGIN_TOL_PER_RTOL`` rtol), also when ``auto`` falls back on it; unknown keys
+        raise ValueError.
     model_options : dict, optional
         Options of the model itself (e.g. ``{"harmonics": 32}`` for "periodic").
 
     Returns
     -------
     CriticalResult
-        ``model`` says which model answered.
+        ``model`` says which model answered. A search is ``converged`` only if its error
+        bound is below rtol, every run was stable, the runs at the bracket ends judged their
+        margins well enough for it (their ``SimResult.margin_error``) and every run below
+        the bracket holds beyond its margin error; ``message`` says which condition failed.
+        A search in a multistable or chaotic regime (beads flying, Gamma >~ 1) finds a sign
+        change of the margin; where runs below it do not converge it says so, but it cannot
+        rule out separating windows it never probed.
     """
     if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     omega = check_positive("omega", omega, unit="rad/s")
     rtol = check_positive("rtol", rtol)
     if rtol >= 1:
-        raise ValueError(f"rtol must lie in (0, 1), got {rtol!r}")
+        raise ValueError(f"rtol must lie in (0, 1), got {show(rtol)}")
     check_criterion(criterion)
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
     max_gamma = check_positive("max_gamma", max_gamma)
-    mdl = _model(model, model_options, sim_options)
+    mdl = _model(model, model_options, sim_options, rtol)
     t0 = time.perf_counter()
     cands = mdl.threshold_candidates(column, omega, criterion, rtol)
     tried: list[str] = []
@@ -366,6 +509,11 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                           progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0)
         else:
             res = _from_threshold(thr, t0)
+            if not (math.isfinite(res.gamma) and res.gamma <= max_gamma):
+                # not an estimate of the onset where the search would give up too
+                res = replace(res, converged=False, message=(
+                    f"{res.model} model: Gamma = {res.gamma:.3g} is beyond max_gamma = "
+                    f"{max_gamma:g}: not an estimate of the onset"))
         if res.converged:
             break
         tried.append(f"{cand.name}: {res.message}")
@@ -395,11 +543,12 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
     om = np.atleast_1d(check_omega(omegas, allow_zero=False)).astype(float)
     kw.pop("progress", None)
     out: list[CriticalResult | None] = [None] * om.size
-    mdl = _model(kw.get("model", "auto"), kw.get("model_options"), kw.get("sim_options"))
+    mdl = _model(kw.get("model", "auto"), kw.get("model_options"), kw.get("sim_options"),
+                 kw.get("rtol", 1e-3))
     criterion = kw.get("criterion", "geometric")
     rtol = kw.get("rtol", 1e-3)
     check_criterion(criterion)
-    bar = tqdm(total=om.size, desc="critical curve", unit="omega", disable=not progress)
+    bar = progress_bar(total=om.size, desc="critical curve", unit="omega", enabled=progress)
     curve = mdl.threshold_curve(column, om, criterion, rtol, progress=bar)
     if curve is not None:
         t_share = 0.0

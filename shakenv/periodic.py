@@ -670,7 +670,10 @@ def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict 
     stable = None
     if stability:
         fl = floquet_max(sol)
-        stable = bool(fl < 1.0)
+        # asymptotically stable beyond the tangent integrator's accuracy (<~1e-4 at 64 steps
+        # per mode-1 period against the exact multipliers of the linear column, beta = 0
+        # to 127); an undamped column is conservative: at best neutrally stable
+        stable = bool(fl < 1.0 - FLOQUET_MARGIN and column.beta > 0)
     trunc = meas["truncation_error"]
     newton_ok = msg.startswith("converged")
     converged = trunc <= rtol and newton_ok
@@ -679,7 +682,8 @@ def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict 
     if newton_ok and trunc > rtol:
         message = f"truncation error estimate {trunc:.2g} > rtol {rtol:g}"
     if stable is False:
-        message += f"; unstable orbit (largest Floquet multiplier {fl:.4g})"
+        message += (f"; not asymptotically stable (largest Floquet multiplier {fl:.5g}"
+                    + (", no damping: beta = 0" if column.beta == 0 else "") + ")")
     if not hold:
         message += "; an unclamped contact force goes negative (force criterion fired)"
     extra = _samples(sol) if samples else {}
@@ -759,12 +763,17 @@ def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
     return np.ascontiguousarray(a), np.ascontiguousarray(b)
 
 
+#: an orbit is called stable when its largest Floquet multiplier is below 1 - this
+FLOQUET_MARGIN = 1e-3
+
+
 def _tangent_steps(sol: _Solution) -> int:
-    """Steps per period of the tangent integration: >= 8 per highest harmonic, >= 24 per
-    period of the lowest mode (accuracy where multipliers can approach 1), >= 64."""
+    """Steps per period of the tangent integration: >= 8 per highest harmonic, >= 64 per
+    period of the lowest mode (where multipliers can approach 1: error < 1e-4 there against
+    the exact multipliers of the linear column), >= 64."""
     s = sol.solver
     w1 = _lowest_frequency(s.column)
-    return int(max(8 * ((s.m - 1) // 2), math.ceil(24 * w1 / s.omega), 64))
+    return int(max(8 * ((s.m - 1) // 2), math.ceil(64 * w1 / s.omega), 64))
 
 
 def floquet_max(sol: _Solution, steps: int | None = None) -> float:

@@ -59,6 +59,10 @@ class Answer:
         that is ``Model.error_bound``.
     converged : bool
         The model checked its own answer (see ``message`` when False).
+    stable : bool
+        The model's computation stayed sound (False: a time-domain run left its stability
+        region; do not use the margin at all). An unconverged but stable answer is still
+        usable within ``error_bound``.
     message : str
     wall_time : float
         Seconds.
@@ -84,6 +88,7 @@ class Answer:
     cost: float = 0.0
     detail: Any = None
     margin_kind: str = "exact"
+    stable: bool = True
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,8 @@ def linear_threshold(column: Column, omega):
     one carries the larger error bound (``model_error_bounds``).
     """
     om = check_omega(omega, allow_zero=False)
-    val = 1.0 / np.abs(linear_response(column, om))
+    with np.errstate(divide="ignore", over="ignore"):
+        val = 1.0 / np.abs(linear_response(column, om))
     return float(val) if np.ndim(val) == 0 else val
 
 
@@ -50,36 +51,52 @@ def hertz_deviation(strain: np.ndarray) -> np.ndarray:
     The worst e is -strain (compression release is the most nonlinear; open contact: 0)."""
     strain = np.asarray(strain, dtype=float)
     e = np.minimum(strain, 1.0)
-    lo = np.abs(np.maximum(1.0 - e, 0.0) ** 1.5 - 1.0 + 1.5 * e)
-    hi = np.abs((1.0 + strain) ** 1.5 - 1.0 - 1.5 * strain)
-    return np.maximum(lo, hi) / (1.5 * np.maximum(strain, 1e-300))
+    with np.errstate(over="ignore", invalid="ignore"):
+        lo = np.abs(np.maximum(1.0 - e, 0.0) ** 1.5 - 1.0 + 1.5 * e)
+        hi = np.abs((1.0 + strain) ** 1.5 - 1.0 - 1.5 * strain)
+        out = np.maximum(lo, hi) / (1.5 * np.maximum(strain, 1e-300))
+    return np.where(np.isfinite(out), out, np.inf)
 
 
 def _log_slope(column: Column, omega: float) -> float:
     h = 1e-4
-    return abs(math.log(linear_threshold(column, omega * (1 + h))
-                        / linear_threshold(column, omega * (1 - h)))) / (2 * h)
+    with np.errstate(all="ignore"):
+        hi = linear_threshold(column, omega * (1 + h))
+        lo = linear_threshold(column, omega * (1 - h))
+    if not (hi > 0 and lo > 0 and math.isfinite(hi) and math.isfinite(lo)):
+        return math.inf
+    return abs(math.log(hi / lo)) / (2 * h)
 
 
 def model_error_bounds(column: Column, omega: float, criterion: str = "geometric"
                        ) -> dict[str, float]:
     """Relative error bounds of the linear and continuum Gamma_c against the nonlinear
-    onset (see the module docstring), with the quantities they come from."""
+    onset (see the module docstring), with the quantities they come from; inf (no bound)
+    where the linear threshold is 0 (an undamped resonance) or not finite."""
+    omega = float(check_omega(omega, allow_zero=False))
     g_lin = linear_threshold(column, omega)
-    amp = g_lin * column.gravity / omega**2
-    full = linear_response(column, omega, full=True)
-    strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
-    delta = float(np.max(hertz_deviation(strain)))
-    slope = _log_slope(column, omega)
-    lin = delta * (1.0 + 0.5 * slope)
-    if criterion == "geometric":
-        # the top overlap must open, not only unload: the contact's strain swing goes
-        # from ~1/3 of Xi_top in the linearised picture to 1 (a full Hertz deviation)
-        lin += float(hertz_deviation(np.array([1.0]))[0])
-    cont = continuum_inverse_response(column, omega)
-    cont_extra = abs(cont - g_lin) / g_lin
-    return {"linear": lin, "continuum": lin + cont_extra, "max_strain": float(np.max(strain)),
-            "hertz_deviation": delta, "log_slope": slope}
+    unknown = {"linear": math.inf, "continuum": math.inf, "max_strain": math.inf,
+               "hertz_deviation": math.inf, "log_slope": math.inf}
+    if not (math.isfinite(g_lin) and g_lin > 0.0):
+        return unknown
+    with np.errstate(all="ignore"):
+        amp = g_lin * (column.gravity / omega / omega)
+        full = linear_response(column, omega, full=True)
+        strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
+        delta = float(np.max(hertz_deviation(strain)))
+        slope = _log_slope(column, omega)
+        lin = delta * (1.0 + 0.5 * slope)
+        if criterion == "geometric":
+            # the top overlap must open, not only unload: the contact's strain swing goes
+            # from ~1/3 of Xi_top in the linearised picture to 1 (a full Hertz deviation)
+            lin += float(hertz_deviation(np.array([1.0]))[0])
+        cont = continuum_inverse_response(column, omega)
+        cont_extra = abs(cont - g_lin) / g_lin
+    out = {"linear": lin, "continuum": lin + cont_extra, "max_strain": float(np.max(strain)),
+           "hertz_deviation": delta, "log_slope": slope}
+    if not all(math.isfinite(v) for v in out.values()):
+        return unknown
+    return out
 
 
 def linear_margin_bound(column: Column, amplitude: float, omega: float,

@@ -21,15 +21,17 @@ from shakenv.simulate import simulate
 __all__ = ["TimeDomainModel", "SIM_OPTIONS"]
 
 #: The options of ``shakenv.simulate`` a time-domain model may set (None: its default).
-SIM_OPTIONS = ("periods", "method", "dt", "start", "transient", "max_bead_steps")
+SIM_OPTIONS = ("periods", "method", "dt", "start", "transient", "max_bead_steps",
+               "margin_tol")
 
 
 class TimeDomainModel(Model):
     """``shakenv.simulate`` (model name "timedomain"; "nonlinear" is its older name).
 
-    Margin: ``SimResult.margin`` of the criterion; ``error_bound`` is the estimated
-    surviving fraction of the slowest transient; cost the simulated seconds. Options: those
-    of ``simulate`` (``SIM_OPTIONS``), checked by ``simulate`` itself on each run.
+    Margin: ``SimResult.margin`` of the criterion; ``error_bound`` its ``margin_error``
+    (the run's own convergence estimate; inf when it did not converge within its budget),
+    ``converged`` its ``converged`` and ``stable``; cost the simulated seconds. Options:
+    those of ``simulate`` (``SIM_OPTIONS``), checked when the model is built.
     """
 
     name = "timedomain"
@@ -39,6 +41,12 @@ class TimeDomainModel(Model):
     BEAD_STEPS_PER_SECOND = 3e7
     RUNS_PER_SEARCH = 9
 
+    def check_options(self, options):
+        from shakenv.simulate import check_options
+
+        set_ = {k: v for k, v in options.items() if v is not None}
+        return {**options, **check_options(set_, allowed=SIM_OPTIONS)}
+
     def sim_options(self) -> dict:
         """The options passed to ``simulate`` (those set)."""
         return {k: v for k, v in self.config.items() if v is not None}
@@ -47,12 +55,15 @@ class TimeDomainModel(Model):
         check_criterion(criterion)
         t0 = time.perf_counter()
         res = simulate(column, drive, criterion=criterion, **self.sim_options())
-        converged = bool(getattr(res, "converged", res.stable)) and res.stable
+        converged = bool(res.converged and res.stable)
+        msg = res.status if not res.stable else (
+            "converged" if res.converged else res.convergence)
         return Answer(model=self.name, criterion=criterion, separated=bool(res.separated),
                       margin=float(res.margin), response=res.response,
-                      error_bound=float(res.transient_residual), converged=converged,
-                      message=res.status, wall_time=time.perf_counter() - t0,
-                      cost=float(res.n_steps * res.dt), detail=res)
+                      error_bound=float(res.margin_error), converged=converged,
+                      stable=bool(res.stable), message=msg,
+                      wall_time=time.perf_counter() - t0, cost=float(res.n_steps * res.dt),
+                      detail=res)
 
     def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
         """Bead-steps of the planned run at the linear model's threshold amplitude."""
