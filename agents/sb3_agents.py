@@ -589,7 +589,7 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from shakenv.vector_env import make_sb3_vec_env
+    from shakenv.env.vector import make_sb3_vec_env
 
     t_start = time.perf_counter()
     hp = hyperparams if isinstance(hyperparams, HyperParams) else load_hyperparams(

@@ -20,9 +20,9 @@ from scipy.integrate import solve_ivp
 from scipy.sparse import diags as sparse_diags
 
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv import kernels as K
 from shakenv.models import Answer, Model
-from shakenv.simulate import stability_limits
+from shakenv.models.timedomain import kernels as K
+from shakenv.models.timedomain.simulate import stability_limits
 
 __all__ = ["scipy_run", "ScipyRun", "scipy_response", "bench_sim", "bench_critical", "machine_line",
            "SCIPY_METHODS", "shakenv_response"]
@@ -307,7 +307,7 @@ def bench_critical(omega: float = 120.0, quick: bool = False, progress: bool = T
     col = Column.paper()
     critical_froude(col, omega, rtol=1e-2)  # JIT warm-up
     t0 = time.perf_counter()
-    from shakenv.simulate import plan_simulation
+    from shakenv.models.timedomain.simulate import plan_simulation
 
     dt_auto = plan_simulation(col, Drive(1e-5, omega)).dt
     ref = critical_froude(col, omega, rtol=1e-5, sim_options={"dt": dt_auto / 2})

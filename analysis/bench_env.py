@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from analysis.bench import machine_line
-from shakenv.env import MODELS, BeadColumnEnv
-from shakenv.vector_env import BeadColumnVectorEnv
+from shakenv.env.bead_column import MODELS, BeadColumnEnv
+from shakenv.env.vector import BeadColumnVectorEnv
 
 __all__ = ["bench_env"]
 

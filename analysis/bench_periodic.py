@@ -23,8 +23,8 @@ from tqdm.auto import tqdm
 from analysis.bench import machine_line
 from analysis.critical import critical_curve, critical_froude
 from shakenv import Column, Drive
-from shakenv.periodic import onset_orbit
-from shakenv.simulate import plan_simulation, stability_limits
+from shakenv.models.periodic.orbit import onset_orbit
+from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
 
 __all__ = ["bench_periodic"]
 

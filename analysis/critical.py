@@ -30,13 +30,13 @@ from scipy.optimize import brentq
 from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response
 from shakenv.column import ParameterTypeError, check_positive, show
-from shakenv.linear import check_omega, eigenfrequencies
 from shakenv.models import MODELS, Model, get_model
 from shakenv.models.base import check_criterion
 from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
 from shakenv.models.bounds import linear_threshold, model_error_bounds
+from shakenv.models.linear import check_omega, eigenfrequencies
 from shakenv.models.timedomain import SIM_OPTIONS
-from shakenv.simulate import check_options
+from shakenv.models.timedomain.simulate import check_options
 
 __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
            "model_error_bounds", "MODELS", "SEARCHES", "check_sim_options"]
@@ -494,6 +494,11 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
     max_gamma = check_positive("max_gamma", max_gamma)
+    w2 = omega * omega
+    amp_of = column.gravity / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
+    if not (math.isfinite(amp_of) and amp_of > 0.0):
+        raise ValueError(f"omega = {show(omega)} rad/s: g / omega² = {show(amp_of)} m is not "
+                         "a representable amplitude scale")
     mdl = _model(model, model_options, sim_options, rtol)
     t0 = time.perf_counter()
     cands = mdl.threshold_candidates(column, omega, criterion, rtol)

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from analysis.critical import critical_curve
 from shakenv import Column, Drive, linear_inverse_response, simulate
-from shakenv.continuum import inverse_response
+from shakenv.models.continuum import inverse_response
 
 __all__ = ["fig1_data", "make_fig1"]
 

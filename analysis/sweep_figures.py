@@ -28,7 +28,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from shakenv import Column
-from shakenv.continuum import inverse_response
+from shakenv.models.continuum import inverse_response
 
 __all__ = ["omega_max_from_sweep", "sweep_figures"]
 

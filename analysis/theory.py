@@ -46,9 +46,9 @@ import scipy.optimize as so
 import scipy.special as sp
 
 from shakenv.column import Column
-from shakenv.continuum import _abs_scaled_bessel
-from shakenv.continuum import inverse_response as _continuum_inverse_response
-from shakenv.linear import check_omega
+from shakenv.models.continuum import _abs_scaled_bessel
+from shakenv.models.continuum import inverse_response as _continuum_inverse_response
+from shakenv.models.linear import check_omega
 
 __all__ = [
     "ResponseMinimum",

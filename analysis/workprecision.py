@@ -32,8 +32,8 @@ from analysis.bench import (
 )
 from analysis.critical import critical_froude, linear_threshold
 from shakenv import Column, Drive, linear_response
-from shakenv.continuum import inverse_response as continuum_inverse_response
-from shakenv.simulate import plan_simulation, stability_limits
+from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
 
 __all__ = ["WorkPoint", "work_precision", "scaling", "write_report"]
 

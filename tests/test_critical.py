@@ -15,8 +15,8 @@ from analysis.critical import (
     model_error_bounds,
 )
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv.continuum import inverse_response
-from shakenv.simulate import plan_simulation
+from shakenv.models.continuum import inverse_response
+from shakenv.models.timedomain.simulate import plan_simulation
 
 PAPER = Column.paper()
 
@@ -143,7 +143,7 @@ def test_explicit_and_implicit_integrators_agree_on_gamma_c():
     # step) on the same equations must find the same threshold: each is converged in dt to
     # < rtol/3 (test above), so they may differ by at most ~rtol. This caught a stability
     # bound that was a factor 2 too loose for the explicit scheme (wrong Gamma_c by 2.6 %).
-    from shakenv.simulate import stability_limits
+    from shakenv.models.timedomain.simulate import stability_limits
 
     lim = stability_limits(PAPER)
     ex = critical_froude(PAPER, 120.0, sim_options={

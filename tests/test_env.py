@@ -22,9 +22,9 @@ import pytest
 
 import shakenv.env  # noqa: F401  (registers shakenv/BeadColumn-v0)
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv.continuum import inverse_response
 from shakenv.env import ENV_ID, BeadColumnEnv, ColumnDistribution, register_envs
-from shakenv.vector_env import BeadColumnVectorEnv, make_sb3_vec_env
+from shakenv.env.vector import BeadColumnVectorEnv, make_sb3_vec_env
+from shakenv.models.continuum import inverse_response
 
 matplotlib.use("Agg")
 
@@ -81,7 +81,7 @@ def test_registration_is_idempotent_and_has_vector_entry_point():
         register_envs()
         register_envs()
     spec = gym.spec(ENV_ID)
-    assert spec.vector_entry_point == "shakenv.vector_env:BeadColumnVectorEnv"
+    assert spec.vector_entry_point == "shakenv.env.vector:BeadColumnVectorEnv"
     assert spec.max_episode_steps is None  # the env is its own time limit (budget)
     envs = gym.make_vec(ENV_ID, num_envs=2, **FAST)
     assert isinstance(envs, BeadColumnVectorEnv)

@@ -17,8 +17,8 @@ import pytest
 
 from analysis.critical import critical_froude
 from shakenv import Column, Drive, simulate, simulate_batch
-from shakenv.linear import eigenfrequencies, modal_decay_rates, slowest_decay_rate
-from shakenv.simulate import DAMPING_RATIO_MAX, plan_simulation
+from shakenv.models.linear import eigenfrequencies, modal_decay_rates, slowest_decay_rate
+from shakenv.models.timedomain.simulate import DAMPING_RATIO_MAX, plan_simulation
 
 
 # ------------------------------------------------------------- the slowest decay rate
@@ -195,7 +195,7 @@ def test_large_beta_inside_the_range_is_the_rigid_column():
 def test_huge_beta_ends_the_episode_as_a_failure():
     """Before: the env re-raised the kernel's ZeroDivisionError."""
     from shakenv import BeadColumnEnv
-    from shakenv.vector_env import BeadColumnVectorEnv
+    from shakenv.env.vector import BeadColumnVectorEnv
 
     env = BeadColumnEnv(column=Column(beta=1e17), timing=False)
     env.reset(seed=0)

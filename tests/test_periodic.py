@@ -15,8 +15,8 @@ import pytest
 
 from analysis.critical import critical_froude
 from shakenv import Column, Drive, linear_response, simulate
-from shakenv import periodic_kernels as PK
-from shakenv.periodic import (
+from shakenv.models.periodic import kernels as PK
+from shakenv.models.periodic.orbit import (
     MAX_HARMONICS,
     lowest_supported_omega,
     onset_orbit,
@@ -51,7 +51,7 @@ def test_interpolant_minimum_finds_the_minimum_between_samples():
 
 
 def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():
-    from shakenv.periodic import _linear_guess, _Solver
+    from shakenv.models.periodic.orbit import _linear_guess, _Solver
 
     col = Column.paper(8)
     s = _Solver(col, 100.0, 13)
@@ -212,7 +212,7 @@ def test_continuation_in_omega_reproduces_independent_onsets():
 def test_floquet_multiplier_matches_the_decay_of_a_perturbed_orbit_in_time():
     """Start the time-domain kernel on the orbit plus a small perturbation: the distance to
     the orbit after k periods falls like floquet_max^k (the slowest mode dominates)."""
-    from shakenv import kernels as K
+    from shakenv.models.timedomain import kernels as K
 
     col = Column.paper(10)
     drive = Drive.from_froude(0.2, 120.0)

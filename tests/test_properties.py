@@ -25,7 +25,7 @@ from analysis import theory
 from analysis.critical import critical_froude
 from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
 from shakenv.column import MAX_STATIC_OVERLAP, MIN_STATIC_OVERLAP
-from shakenv.continuum import inverse_response as continuum_inverse_response
+from shakenv.models.continuum import inverse_response as continuum_inverse_response
 
 SLOW = 10  # the slow variants' factor on max_examples
 FIELDS = ("n_beads", "length", "kappa", "beta", "gravity")

@@ -22,7 +22,7 @@ from analysis.report import theory_grid_table
 from analysis.sweep import StoreLockedError, SweepSpec, _store_lock, run_sweep
 from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
 from shakenv.column import ParameterTypeError
-from shakenv.continuum import inverse_response as continuum_inverse_response
+from shakenv.models.continuum import inverse_response as continuum_inverse_response
 
 
 # ------------------------------------------------------------- 4. Column and Drive
@@ -149,7 +149,7 @@ def test_continuum_asymptotic_branch_joins_scipy():
     real z: ~1e-4 in log at 1e12)."""
     from scipy.special import jve
 
-    from shakenv.continuum import _log_abs_bessel_asymptotic
+    from shakenv.models.continuum import _log_abs_bessel_asymptotic
 
     for z in (1e8 + 1e8j, 1e9 + 3e8j, 3e10 + 1e10j):
         z = np.array([z])

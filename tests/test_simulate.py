@@ -29,8 +29,8 @@ from shakenv import (
     simulate_batch,
     stability_limits,
 )
-from shakenv import kernels as K
-from shakenv.simulate import plan_simulation
+from shakenv.models.timedomain import kernels as K
+from shakenv.models.timedomain.simulate import plan_simulation
 
 try:  # tests/ as a package (tests/__init__.py) or as a plain rootdir-inserted folder
     from tests import reference as ref
@@ -641,8 +641,13 @@ def test_fuzz_finite_or_valueerror(n_beads, beta, kappa, length, gamma, omega, m
     # margin_error is inf where it cannot be estimated (documented), never NaN, and then
     # the run does not claim convergence
     assert not math.isnan(fields.pop("margin_error"))
-    assert res.converged == (res.margin_error <= res.margin_tol * max(1.0, abs(res.margin))
-                             and res.stable), res.convergence
+    # a converged run's margin error meets its tolerance; the converse does not hold: a run
+    # is also refused convergence for a transient too short to compare windows, no damping,
+    # a fixed transient or a cap (SimResult.convergence says which)
+    if res.converged:
+        assert res.stable and res.margin_error <= res.margin_tol * max(1.0, abs(res.margin))
+    else:
+        assert res.convergence.startswith("not converged"), res.convergence
     bad = {k: v for k, v in fields.items() if not math.isfinite(v)}
     assert not bad, (col.describe(), drive, res.status, bad)
     # the response is measured only over a completed judged window (documented: None

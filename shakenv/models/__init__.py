@@ -20,9 +20,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from shakenv.models.analytic import ContinuumModel, LinearModel
 from shakenv.models.auto import AutoModel
 from shakenv.models.base import CRITERIA, Answer, Model, Threshold, check_criterion
+from shakenv.models.continuum import ContinuumModel
+from shakenv.models.linear import LinearModel
 from shakenv.models.periodic import PeriodicModel
 from shakenv.models.timedomain import TimeDomainModel
 

@@ -22,8 +22,8 @@ import math
 import numpy as np
 
 from shakenv.column import Column
-from shakenv.continuum import inverse_response as continuum_inverse_response
-from shakenv.linear import check_omega, linear_response
+from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv.models.linear import check_omega, linear_response
 
 __all__ = ["hertz_deviation", "linear_margin_bound", "linear_threshold",
            "model_error_bounds"]

@@ -13,9 +13,9 @@ import numpy as np
 
 from shakenv.column import Column, check_positive
 from shakenv.drive import Drive
-from shakenv.linear import linear_response
 from shakenv.models.base import Answer, Model, Threshold, check_criterion
-from shakenv.periodic import (
+from shakenv.models.linear import linear_response
+from shakenv.models.periodic.orbit import (
     MAX_WORKSPACE,
     default_harmonics,
     lowest_supported_omega,

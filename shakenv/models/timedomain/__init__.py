@@ -16,7 +16,7 @@ import numpy as np
 from shakenv.column import Column
 from shakenv.drive import Drive
 from shakenv.models.base import Answer, Model, check_criterion
-from shakenv.simulate import simulate
+from shakenv.models.timedomain.simulate import simulate
 
 __all__ = ["TimeDomainModel", "SIM_OPTIONS"]
 
@@ -42,7 +42,7 @@ class TimeDomainModel(Model):
     RUNS_PER_SEARCH = 9
 
     def check_options(self, options):
-        from shakenv.simulate import check_options
+        from shakenv.models.timedomain.simulate import check_options
 
         set_ = {k: v for k, v in options.items() if v is not None}
         return {**options, **check_options(set_, allowed=SIM_OPTIONS)}
@@ -68,7 +68,7 @@ class TimeDomainModel(Model):
     def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
         """Bead-steps of the planned run at the linear model's threshold amplitude."""
         from shakenv.models.bounds import linear_threshold
-        from shakenv.simulate import plan_simulation
+        from shakenv.models.timedomain.simulate import plan_simulation
 
         try:
             with np.errstate(all="ignore"):

@@ -1,4 +1,4 @@
-"""The two closed-form models: the discrete linear model and the continuum theory.
+"""The closed-form models' shared logic (the discrete linear model and the continuum theory).
 
 Both answer without integration: the top bead's acceleration amplitude Gamma |W_N| g
 (with |W_N| = 1 / R^{-1} for the continuum) reaching g is their onset, and their margin is
@@ -12,19 +12,14 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
-
 from shakenv.column import Column
-from shakenv.continuum import inverse_response as continuum_inverse_response
 from shakenv.drive import Drive
-from shakenv.linear import linear_response
 from shakenv.models.base import Answer, Model, Threshold, check_criterion
-from shakenv.models.bounds import linear_margin_bound, linear_threshold, model_error_bounds
 
-__all__ = ["ContinuumModel", "LinearModel"]
+__all__ = ["ClosedFormModel"]
 
 
-class _ClosedForm(Model):
+class ClosedFormModel(Model):
     """Shared logic: margin 1 - Gamma |W_N|, threshold 1 / |W_N|."""
 
     def _response(self, column: Column, omega: float) -> complex:
@@ -53,6 +48,8 @@ class _ClosedForm(Model):
                       converged=True, message=f"{self.name} model", wall_time=wall)
 
     def _margin_bound(self, column: Column, drive: Drive, criterion: str) -> float:
+        from shakenv.models.bounds import linear_margin_bound
+
         return linear_margin_bound(column, drive.amplitude, drive.omega, criterion)
 
     def margin_bound(self, column: Column, drive: Drive, criterion: str = "force") -> float:
@@ -63,62 +60,9 @@ class _ClosedForm(Model):
         check_criterion(criterion)
         t0 = time.perf_counter()
         gamma = self._threshold(column, omega)
-        amp = gamma * column.gravity / omega**2
+        amp = gamma * (column.gravity / omega / omega)
         return Threshold(gamma=float(gamma), amplitude=float(amp), bracket=(amp, amp),
                          converged=bool(math.isfinite(gamma)),
                          error_bound=self.error_bound(column, omega, criterion, rtol),
                          model=self.name, criterion=criterion, omega=omega,
                          message=f"{self.name} model", wall_time=time.perf_counter() - t0)
-
-
-class LinearModel(_ClosedForm):
-    """The discrete linear model (``shakenv.linear_response``): exact at small amplitude.
-
-    Margin 1 - Gamma |W_N|; response W_N (complex); threshold 1 / |W_N|. ``error_bound``
-    is the derived bound of ``shakenv.models.bounds.model_error_bounds``.
-    """
-
-    name = "linear"
-    typical_cost = 3e-5
-
-    def _response(self, column: Column, omega: float) -> complex:
-        with np.errstate(all="ignore"):
-            return complex(linear_response(column, omega))
-
-    def _threshold(self, column: Column, omega: float) -> float:
-        with np.errstate(all="ignore"):
-            return float(linear_threshold(column, omega))
-
-    def error_bound(self, column, omega, criterion="force", rtol=1e-3) -> float:
-        return model_error_bounds(column, omega, criterion)["linear"]
-
-
-class ContinuumModel(_ClosedForm):
-    """The paper's continuum theory: |W_N| = 1 / R^{-1}(w0) (``shakenv.continuum``).
-
-    Margin 1 - Gamma / R^{-1}; response 1 / R^{-1} (real: the theory gives the modulus);
-    threshold R^{-1}. Its bound adds its exact distance to the discrete linear model.
-    """
-
-    name = "continuum"
-    typical_cost = 1e-5
-
-    def _response(self, column: Column, omega: float) -> complex:
-        with np.errstate(all="ignore"):
-            rinv = float(continuum_inverse_response(column, omega))
-        return complex(1.0 / rinv) if rinv > 0 else complex(math.inf)
-
-    def _threshold(self, column: Column, omega: float) -> float:
-        with np.errstate(all="ignore"):
-            return float(continuum_inverse_response(column, omega))
-
-    def _margin_bound(self, column: Column, drive: Drive, criterion: str) -> float:
-        lin = linear_margin_bound(column, drive.amplitude, drive.omega, criterion)
-        with np.errstate(all="ignore"):
-            w_lin = abs(complex(linear_response(column, drive.omega)))
-        gap = drive.froude(column.gravity) * abs(w_lin - abs(self._response(column,
-                                                                           drive.omega)))
-        return lin + gap
-
-    def error_bound(self, column, omega, criterion="force", rtol=1e-3) -> float:
-        return model_error_bounds(column, omega, criterion)["continuum"]

@@ -1,0 +1,713 @@
+"""Numba kernels of the periodic-orbit model: plain arrays and scalars in, arrays out.
+
+The public, validating layer is ``shakenv.periodic``; nothing here checks its input.
+
+Discretisation (trigonometric collocation)
+------------------------------------------
+One drive period is mapped to tau = omega t in [0, 2 pi) and sampled at M = 2 H + 1
+equispaced points tau_m = 2 pi m / M (M odd, so that no Nyquist mode needs special care).
+Bead j = 1..N is the vector ``W[j-1, :]`` of its displacement perturbation w_j(tau_m) (m);
+the table's w_0(tau) = A0 cos(tau) is known. Time derivatives are spectral:
+``d/dt = omega D`` with D the M x M trigonometric differentiation matrix (exact for
+trigonometric polynomials of degree H). With delta_k = w_k - w_{k+1} and
+e_k = delta_k / Xi_k, the unclamped contact force per unit mass, less its static part, is
+
+    F_k = S_k ((1 + e_k)^{3/2} - 1) + D_k (1 + e_k)^{1/2} d delta_k / dt,
+
+(``S_k ((1+e)^{3/2} - 1)`` computed as ``S_k e (1 + (1 + e) / (sqrt(1 + e) + 1))``, free
+of cancellation at small e; the same form as the time-domain kernels), and the orbit is
+the root of the residual (m/s²)
+
+    R_j = omega² D² w_j - F_{j-1} + F_j,   j = 1..N,  F_N = 0.
+
+Jacobian
+--------
+dF_k = G_k d delta_k with the M x M block G_k = diag(a_k) + diag(b_k) omega D,
+a_k = dF_k/d delta_k = (3/2) S_k (1+e)^{1/2} / Xi_k + D_k (1+e)^{-1/2} delta_k' / (2 Xi_k),
+b_k = dF_k/d delta_k' = D_k (1+e)^{1/2}. Bead j couples only to j - 1 and j + 1:
+
+    row j:  -G_{j-1} p_{j-1} + (L + G_{j-1} + G_j) p_j - G_j p_{j+1},   L = omega² D²,
+
+a block-tridiagonal matrix, eliminated here from the top bead down (``factor_solve``:
+p_j = X_j p_{j-1} + y_j), O(N M³) flops, exact. The right-hand sides (the Newton residual
+and the sensitivity to the amplitude, for the bordered onset solve) ride along in the
+same sweep, so no factorisation is stored beyond the X_j.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def spectral_derivative(m):
+    """The M x M trigonometric differentiation matrix d/dtau on tau_k = 2 pi k / M (M odd)."""
+    d = np.zeros((m, m))
+    for i in range(m):
+        for j in range(m):
+            if i != j:
+                k = i - j
+                sign = 1.0 if k % 2 == 0 else -1.0
+                d[i, j] = 0.5 * sign / math.sin(math.pi * k / m)
+    return d
+
+
+@njit(cache=True)
+def contact_state(w, amp, cos_tau, xi_static, load, damp_static, dt_mat, delta, ddelta,
+                  force, a, b):
+    """Contact strains, unclamped forces and their derivatives on the collocation grid.
+
+    Parameters
+    ----------
+    w : (N, M)
+        Bead perturbations w_1..w_N at the samples (m).
+    amp : float
+        Table amplitude A0 (m); w_0 = amp cos_tau.
+    cos_tau : (M,)
+    xi_static, load, damp_static : (N,)
+        Xi_k (m), S_k (m/s²), d Xi_k^{1/2} (1/s).
+    dt_mat : (M, M)
+        omega D, the time-derivative matrix (1/s).
+    delta, ddelta, force, a, b : (N, M) outputs
+        delta_k (m), d delta_k/dt (m/s), F_k (m/s²), dF/d delta (1/s²), dF/d delta' (1/s).
+
+    Returns
+    -------
+    float
+        min over contacts and samples of 1 + e_k (the overlap over its static value).
+        If it is <= 0 the forces are not defined and the outputs are incomplete.
+    """
+    n, m = w.shape
+    for i in range(m):
+        delta[0, i] = amp * cos_tau[i] - w[0, i]
+    for k in range(1, n):
+        for i in range(m):
+            delta[k, i] = w[k - 1, i] - w[k, i]
+    # ddelta = delta @ dt_mat.T  (BLAS)
+    ddelta[:, :] = delta @ dt_mat.T
+    lo = np.inf
+    for k in range(n):
+        inv_xi = 1.0 / xi_static[k]
+        sk = load[k]
+        dk = damp_static[k]
+        for i in range(m):
+            e = delta[k, i] * inv_xi
+            if 1.0 + e < lo:
+                lo = 1.0 + e
+            if e <= -1.0:
+                return lo
+            s = math.sqrt(1.0 + e)
+            force[k, i] = sk * e * (1.0 + (1.0 + e) / (s + 1.0)) + dk * s * ddelta[k, i]
+            a[k, i] = 1.5 * sk * s * inv_xi + 0.5 * dk * ddelta[k, i] * inv_xi / s
+            b[k, i] = dk * s
+    return lo
+
+
+@njit(cache=True)
+def residual(w, force, l_mat, out):
+    """R_j = L w_j - F_{j-1} + F_j (m/s²), L = omega² D², F_N = 0; out is (N, M)."""
+    n, m = w.shape
+    out[:, :] = w @ l_mat.T
+    for j in range(n):
+        for i in range(m):
+            out[j, i] -= force[j, i]
+            if j + 1 < n:
+                out[j, i] += force[j + 1, i]
+
+
+@njit(cache=True)
+def _block(a_k, b_k, dt_mat, out, sign):
+    """out += sign * G_k, G_k = diag(a_k) + diag(b_k) dt_mat."""
+    m = a_k.shape[0]
+    for i in range(m):
+        bi = sign * b_k[i]
+        for j in range(m):
+            out[i, j] += bi * dt_mat[i, j]
+        out[i, i] += sign * a_k[i]
+
+
+@njit(cache=True)
+def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
+    """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS.
+
+    Parameters
+    ----------
+    a, b : (N, M)
+        Jacobian coefficients of the contacts (see the module docstring).
+    dt_mat, l_mat : (M, M)
+        omega D and omega² D².
+    rhs : (R, N, M)
+        R right-hand sides.
+    x_store : (N, M, M), y_store : (R, N, M)
+        Workspace/outputs: p_j = X_j p_{j-1} + y_j (p_0 = 0).
+    want_det : bool
+        Also return the sign and log|det| of the Jacobian (one more LU per bead).
+
+    Returns
+    -------
+    (sign, logabsdet) of det J (1.0, 0.0 unless want_det).
+    """
+    n, m = a.shape
+    nr = rhs.shape[0]
+    bmat = np.empty((m, m))
+    rhs_blk = np.empty((m, m + nr))
+    tmp = np.empty((m, m))
+    gy = np.empty(m)
+    sign = 1.0
+    logdet = 0.0
+    for j in range(n - 1, -1, -1):
+        # B_j = L + G_{j-1} + G_j - G_j X_{j+1}   (bead j+1 in 1-based numbering)
+        bmat[:, :] = l_mat
+        _block(a[j], b[j], dt_mat, bmat, 1.0)  # G of the contact below (contact j)
+        if j + 1 < n:
+            _block(a[j + 1], b[j + 1], dt_mat, bmat, 1.0)
+            # G_{j+1} X_{j+1}: a * X + b * (D X)
+            xn = x_store[j + 1]
+            tmp[:, :] = dt_mat @ xn
+            for i in range(m):
+                ai = a[j + 1, i]
+                bi = b[j + 1, i]
+                for c in range(m):
+                    bmat[i, c] -= ai * xn[i, c] + bi * tmp[i, c]
+        # right-hand sides: [G_j | r_j + G_{j+1} y_{j+1}]
+        for i in range(m):
+            for c in range(m):
+                rhs_blk[i, c] = b[j, i] * dt_mat[i, c]
+            rhs_blk[i, i] += a[j, i]
+        for r in range(nr):
+            if j + 1 < n:
+                yn = y_store[r, j + 1]
+                gy[:] = dt_mat @ yn
+                for i in range(m):
+                    rhs_blk[i, m + r] = rhs[r, j, i] + a[j + 1, i] * yn[i] + b[j + 1, i] * gy[i]
+            else:
+                for i in range(m):
+                    rhs_blk[i, m + r] = rhs[r, j, i]
+        if want_det:
+            sg, ld = np.linalg.slogdet(bmat)
+            sign *= sg
+            logdet += ld
+        sol = np.linalg.solve(bmat, rhs_blk)
+        x_store[j] = sol[:, :m]
+        for r in range(nr):
+            y_store[r, j] = sol[:, m + r]
+    return sign, logdet
+
+
+@njit(cache=True)
+def back_substitute(x_store, y_store, out):
+    """p_1 = y_1, p_j = X_j p_{j-1} + y_j for each right-hand side; out is (R, N, M)."""
+    nr, n, m = y_store.shape
+    for r in range(nr):
+        out[r, 0] = y_store[r, 0]
+        for j in range(1, n):
+            out[r, j] = x_store[j] @ out[r, j - 1] + y_store[r, j]
+
+
+@njit(cache=True)
+def trig_coefficients(f):
+    """Complex Fourier coefficients c_h, h = 0..H, of samples f (M = 2H + 1).
+
+    f(tau) = c_0 + 2 Re sum_{h>=1} c_h e^{i h tau}; c_h = (1/M) sum_m f_m e^{-i h tau_m}.
+    """
+    m = f.shape[0]
+    hmax = (m - 1) // 2
+    out = np.zeros(hmax + 1, dtype=np.complex128)
+    for h in range(hmax + 1):
+        re = 0.0
+        im = 0.0
+        for i in range(m):
+            ph = 2.0 * math.pi * h * i / m
+            re += f[i] * math.cos(ph)
+            im -= f[i] * math.sin(ph)
+        out[h] = complex(re / m, im / m)
+    return out
+
+
+@njit(cache=True)
+def trig_eval(c, tau):
+    """(f, f', f'') of the trigonometric interpolant with coefficients c at tau."""
+    f = c[0].real
+    d1 = 0.0
+    d2 = 0.0
+    for h in range(1, c.shape[0]):
+        cr = c[h].real
+        ci = c[h].imag
+        co = math.cos(h * tau)
+        si = math.sin(h * tau)
+        # 2 Re(c e^{i h tau}) = 2 (cr cos - ci sin)
+        f += 2.0 * (cr * co - ci * si)
+        d1 += 2.0 * h * (-cr * si - ci * co)
+        d2 += 2.0 * h * h * (-cr * co + ci * si)
+    return f, d1, d2
+
+
+@njit(cache=True)
+def _refine_local_min(c, t0, lo, hi):
+    """Safeguarded Newton on f' = 0 inside [lo, hi] from t0; returns (f, tau) of the best."""
+    best_f, _, _ = trig_eval(c, t0)
+    best_t = t0
+    _, dlo, _ = trig_eval(c, lo)
+    _, dhi, _ = trig_eval(c, hi)
+    if not (dlo <= 0.0 <= dhi):  # the minimum is not inside: keep the sample
+        return best_f, best_t
+    t = t0
+    for _ in range(60):
+        fv, d1, d2 = trig_eval(c, t)
+        if fv < best_f:
+            best_f = fv
+            best_t = t
+        if d1 > 0.0:
+            hi = t
+        else:
+            lo = t
+        tn = t - d1 / d2 if d2 > 0.0 else 0.5 * (lo + hi)
+        if not (lo < tn < hi):
+            tn = 0.5 * (lo + hi)
+        if abs(tn - t) < 1e-15 * (1.0 + abs(t)):
+            t = tn
+            break
+        t = tn
+    fv, _, _ = trig_eval(c, t)
+    if fv < best_f:
+        best_f = fv
+        best_t = t
+    return best_f, best_t
+
+
+@njit(cache=True)
+def interpolant_min(f):
+    """Global minimum of the trigonometric interpolant of samples f over one period.
+
+    Every sample that is a local minimum of the samples, and whose value lies within a
+    tenth of the sample range of the smallest sample, is refined by safeguarded Newton on
+    f' inside its two neighbouring sample intervals (a resolved interpolant has its local
+    minima there); the smallest refined value wins. Returns (f_min, tau_min), tau in
+    [0, 2 pi).
+    """
+    m = f.shape[0]
+    c = trig_coefficients(f)
+    i0 = 0
+    fmax = f[0]
+    for i in range(1, m):
+        if f[i] < f[i0]:
+            i0 = i
+        if f[i] > fmax:
+            fmax = f[i]
+    cut = f[i0] + 0.1 * (fmax - f[i0])
+    h = 2.0 * math.pi / m
+    best_f = np.inf
+    best_t = 0.0
+    for i in range(m):
+        fi = f[i]
+        if fi > cut or fi > f[(i - 1) % m] or fi > f[(i + 1) % m]:
+            continue
+        fv, tv = _refine_local_min(c, i * h, (i - 1) * h, (i + 1) * h)
+        if fv < best_f:
+            best_f = fv
+            best_t = tv
+    if best_f == np.inf:  # flat samples: the smallest one
+        best_f, best_t = _refine_local_min(c, i0 * h, (i0 - 1) * h, (i0 + 1) * h)
+    return best_f, best_t % (2.0 * math.pi)
+
+
+@njit(cache=True)
+def cardinal_weights(tau, m, out):
+    """Weights l_i(tau) of the trigonometric interpolant: f(tau) = sum_i l_i f_i (M odd)."""
+    for i in range(m):
+        x = tau - 2.0 * math.pi * i / m
+        s = math.sin(0.5 * x)
+        if abs(s) < 1e-14:
+            out[i] = 1.0
+        else:
+            out[i] = math.sin(0.5 * m * x) / (m * s)
+
+
+@njit(cache=True)
+def resample(f, m_new, out):
+    """Trigonometric interpolation of rows of f (R, M) onto M_new equispaced samples."""
+    r, m = f.shape
+    hmax = (m - 1) // 2
+    for row in range(r):
+        c = trig_coefficients(f[row])
+        for i in range(m_new):
+            tau = 2.0 * math.pi * i / m_new
+            v = c[0].real
+            for h in range(1, hmax + 1):
+                if 2 * h >= m_new:  # keep only what the new grid resolves
+                    break
+                v += 2.0 * (c[h].real * math.cos(h * tau) - c[h].imag * math.sin(h * tau))
+            out[row, i] = v
+
+
+# --------------------------------------------------------------------------- Floquet
+@njit(cache=True)
+def _chain_solve(n, diag_c, off_c, rhs, out):
+    """Solve the symmetric tridiagonal chain system (diag, off) x = rhs (Thomas)."""
+    cp = np.empty(n)
+    dp = np.empty(n)
+    beta = diag_c[0]
+    cp[0] = off_c[0] / beta if n > 1 else 0.0
+    dp[0] = rhs[0] / beta
+    for j in range(1, n):
+        beta = diag_c[j] - off_c[j - 1] * cp[j - 1]
+        if j < n - 1:
+            cp[j] = off_c[j] / beta
+        dp[j] = (rhs[j] - off_c[j - 1] * dp[j - 1]) / beta
+    out[n - 1] = dp[n - 1]
+    for j in range(n - 2, -1, -1):
+        out[j] = dp[j] - cp[j] * out[j + 1]
+
+
+@njit(cache=True)
+def _apply_chain(n, kk, x, out):
+    """out = K x for the chain matrix of contact coefficients kk (N,), bead 0 fixed.
+
+    (K x)_j = kk_{j-1} (x_j - x_{j-1}) - kk_j (x_{j+1} - x_j), x_0 = 0, kk_N = 0.
+    """
+    for j in range(n):
+        below = x[j] - (x[j - 1] if j > 0 else 0.0)
+        v = kk[j] * below
+        if j + 1 < n:
+            v -= kk[j + 1] * (x[j + 1] - x[j])
+        out[j] = v
+
+
+@njit(cache=True)
+def _stage(n, h, kk, cc, zp, zv, p_out, v_out, diag_c, off_c, rhs, tmp):
+    """Implicit stage Y = Z + h A(t) Y of p' = v, v' = -K p - C v:
+    (I + h C + h² K) v = Zv - h K Zp,  p = Zp + h v."""
+    for j in range(n):
+        diag_c[j] = 1.0 + h * cc[j] + h * h * kk[j]
+        if j + 1 < n:
+            diag_c[j] += h * cc[j + 1] + h * h * kk[j + 1]
+            off_c[j] = -(h * cc[j + 1] + h * h * kk[j + 1])
+    _apply_chain(n, kk, zp, tmp)
+    for j in range(n):
+        rhs[j] = zv[j] - h * tmp[j]
+    _chain_solve(n, diag_c, off_c, rhs, v_out)
+    for j in range(n):
+        p_out[j] = zp[j] + h * v_out[j]
+
+
+@njit(cache=True)
+def propagate_tangent(a_s1, b_s1, a_s2, b_s2, h, p, v):
+    """One period of the tangent (linearised) dynamics by L-stable SDIRK2, in place.
+
+    The tangent system is p_j'' = dF_{j-1} - dF_j, dF_k = a_k(t) q_k + b_k(t) q_k',
+    q_k = p_k - p_{k+1} (p_0 = 0: the table is prescribed). a_s1/b_s1 (S, N) hold the
+    coefficients at the first stage times t_n + gamma h, a_s2/b_s2 at t_n + h.
+    Alexander's two-stage SDIRK (gamma = 1 - 1/sqrt 2) is second order and L-stable, so
+    heavily damped modes get multipliers near 0, not the -1 of the trapezoidal rule.
+    """
+    steps, n = a_s1.shape
+    g = 1.0 - 1.0 / math.sqrt(2.0)
+    gh = g * h
+    diag_c = np.empty(n)
+    off_c = np.empty(max(n - 1, 1))
+    rhs = np.empty(n)
+    tmp = np.empty(n)
+    p1 = np.empty(n)
+    v1 = np.empty(n)
+    zp = np.empty(n)
+    zv = np.empty(n)
+    f1p = np.empty(n)
+    f1v = np.empty(n)
+    for s in range(steps):
+        # stage 1: Y1 = z + g h f(Y1)
+        _stage(n, gh, a_s1[s], b_s1[s], p, v, p1, v1, diag_c, off_c, rhs, tmp)
+        # f(Y1) = (v1, -K p1 - C v1) = (Y1 - z) / (g h)
+        for j in range(n):
+            f1p[j] = (p1[j] - p[j]) / gh
+            f1v[j] = (v1[j] - v[j]) / gh
+        # stage 2: Y2 = z + (1-g) h f(Y1) + g h f(Y2)
+        for j in range(n):
+            zp[j] = p[j] + (1.0 - g) * h * f1p[j]
+            zv[j] = v[j] + (1.0 - g) * h * f1v[j]
+        _stage(n, gh, a_s2[s], b_s2[s], zp, zv, p, v, diag_c, off_c, rhs, tmp)
+
+
+# --------------------------------------------------------------------------- Krylov
+@njit(cache=True)
+def factor_store(a, b, dt_mat, l_mat, x_store, binv_store):
+    """The block elimination of ``factor_solve``, keeping B_j^{-1} for later solves.
+
+    After it, ``apply_inverse`` solves J p = r for any r in O(N M²).
+    """
+    n, m = a.shape
+    bmat = np.empty((m, m))
+    gmat = np.empty((m, m))
+    tmp = np.empty((m, m))
+    for j in range(n - 1, -1, -1):
+        bmat[:, :] = l_mat
+        _block(a[j], b[j], dt_mat, bmat, 1.0)
+        if j + 1 < n:
+            _block(a[j + 1], b[j + 1], dt_mat, bmat, 1.0)
+            xn = x_store[j + 1]
+            tmp[:, :] = dt_mat @ xn
+            for i in range(m):
+                ai = a[j + 1, i]
+                bi = b[j + 1, i]
+                for c in range(m):
+                    bmat[i, c] -= ai * xn[i, c] + bi * tmp[i, c]
+        binv = np.linalg.inv(bmat)
+        binv_store[j] = binv
+        for i in range(m):
+            for c in range(m):
+                gmat[i, c] = b[j, i] * dt_mat[i, c]
+            gmat[i, i] += a[j, i]
+        x_store[j] = binv @ gmat
+
+
+@njit(cache=True)
+def apply_inverse(a, b, dt_mat, x_store, binv_store, r, out):
+    """p = J^{-1} r with a stored elimination (``factor_store``); r, out are (N, M)."""
+    n, m = a.shape
+    y = np.empty((n, m))
+    rhs = np.empty(m)
+    for j in range(n - 1, -1, -1):
+        rhs[:] = r[j]
+        if j + 1 < n:
+            gy = dt_mat @ y[j + 1]
+            for i in range(m):
+                rhs[i] += a[j + 1, i] * y[j + 1, i] + b[j + 1, i] * gy[i]
+        y[j] = binv_store[j] @ rhs
+    out[0] = y[0]
+    for j in range(1, n):
+        out[j] = x_store[j] @ out[j - 1] + y[j]
+
+
+@njit(cache=True)
+def jvp(p, a, b, dt_mat, l_mat, out):
+    """out = J p: the Jacobian of the collocation residual applied to p (N, M)."""
+    n, m = p.shape
+    q = np.empty((n, m))
+    for i in range(m):
+        q[0, i] = -p[0, i]
+    for k in range(1, n):
+        for i in range(m):
+            q[k, i] = p[k - 1, i] - p[k, i]
+    dq = q @ dt_mat.T
+    out[:, :] = p @ l_mat.T
+    for k in range(n):
+        for i in range(m):
+            df = a[k, i] * q[k, i] + b[k, i] * dq[k, i]
+            out[k, i] -= df
+            if k >= 1:
+                out[k - 1, i] += df
+
+
+@njit(cache=True)
+def _complex_chain_solve(diag, off, rhs, out):
+    """Tridiagonal complex solve (symmetric off-diagonal), Thomas without pivoting; a pivot
+    that vanishes is nudged (this serves a preconditioner, which GMRES corrects)."""
+    n = diag.shape[0]
+    cp = np.empty(n, dtype=np.complex128)
+    dp = np.empty(n, dtype=np.complex128)
+    beta = diag[0]
+    if abs(beta) < 1e-300:
+        beta = 1e-300
+    cp[0] = off[0] / beta if n > 1 else 0.0
+    dp[0] = rhs[0] / beta
+    for j in range(1, n):
+        beta = diag[j] - off[j - 1] * cp[j - 1]
+        if abs(beta) < 1e-300:
+            beta = 1e-300
+        if j < n - 1:
+            cp[j] = off[j] / beta
+        dp[j] = (rhs[j] - off[j - 1] * dp[j - 1]) / beta
+    out[n - 1] = dp[n - 1]
+    for j in range(n - 2, -1, -1):
+        out[j] = dp[j] - cp[j] * out[j + 1]
+
+
+@njit(cache=True)
+def two_level_precondition(r, omega, cos_f, sin_f, cos_c, sin_c, a_c, b_c, dt_c, x_c,
+                           binv_c, abar, bbar, out):
+    """Approximate J^{-1} r on the fine grid (M_f samples) from a coarse elimination.
+
+    r (N, M_f) is split into harmonics: h <= H_c are solved exactly on the coarse grid
+    (M_c = 2 H_c + 1 samples, the stored elimination x_c, binv_c of the coarse Jacobian),
+    h > H_c by the time-averaged Jacobian, which is diagonal in the harmonics: one complex
+    tridiagonal solve per harmonic (-(h w)² + chain of abar_k + i h w bbar_k).
+    cos_f, sin_f (H_f + 1, M_f) and cos_c, sin_c (H_c + 1, M_c) hold cos(h tau), sin(h tau).
+    """
+    n, mf = r.shape
+    hf = cos_f.shape[0] - 1
+    mc = cos_c.shape[1]
+    hc = cos_c.shape[0] - 1
+    # analysis on the fine grid: c_h = (1/M) sum x e^{-i h tau} -> (re, im)
+    re = (r @ cos_f.T) / mf
+    im = -(r @ sin_f.T) / mf
+    # low harmonics -> coarse samples -> coarse solve -> coarse harmonics
+    rc = np.empty((n, mc))
+    for j in range(n):
+        for i in range(mc):
+            v = re[j, 0]
+            for h in range(1, hc + 1):
+                v += 2.0 * (re[j, h] * cos_c[h, i] - im[j, h] * sin_c[h, i])
+            rc[j, i] = v
+    pc = np.empty((n, mc))
+    apply_inverse(a_c, b_c, dt_c, x_c, binv_c, rc, pc)
+    pre = (pc @ cos_c.T) / mc
+    pim = -(pc @ sin_c.T) / mc
+    ore = np.zeros((n, hf + 1))
+    oim = np.zeros((n, hf + 1))
+    for j in range(n):
+        for h in range(hc + 1):
+            ore[j, h] = pre[j, h]
+            oim[j, h] = pim[j, h]
+    # high harmonics: the averaged Jacobian, one complex tridiagonal per harmonic
+    diag = np.empty(n, dtype=np.complex128)
+    off = np.empty(max(n - 1, 1), dtype=np.complex128)
+    rhs = np.empty(n, dtype=np.complex128)
+    sol = np.empty(n, dtype=np.complex128)
+    for h in range(hc + 1, hf + 1):
+        wh = h * omega
+        for j in range(n):
+            g = abar[j] + 1j * wh * bbar[j]
+            diag[j] = -wh * wh + g
+            if j + 1 < n:
+                g2 = abar[j + 1] + 1j * wh * bbar[j + 1]
+                diag[j] += g2
+                off[j] = -g2
+            rhs[j] = complex(re[j, h], im[j, h])
+        _complex_chain_solve(diag, off, rhs, sol)
+        for j in range(n):
+            ore[j, h] = sol[j].real
+            oim[j, h] = sol[j].imag
+    # synthesis on the fine grid
+    out[:, :] = ore[:, 0:1] + 2.0 * (ore[:, 1:] @ cos_f[1:, :] - oim[:, 1:] @ sin_f[1:, :])
+
+
+@njit(cache=True)
+def gmres_two_level(rhs, a, b, dt_mat, l_mat, omega, cos_f, sin_f, cos_c, sin_c, a_c, b_c,
+                    dt_c, x_c, binv_c, abar, bbar, tol, restart, maxit, x_out):
+    """Right-preconditioned restarted GMRES for J x = rhs (N, M_f), the fine Jacobian
+    applied by ``jvp`` and preconditioned by ``two_level_precondition``.
+
+    Stops when ||rhs - J x|| <= tol ||rhs||. Returns the iterations taken, or -1 if
+    maxit was reached first.
+    """
+    n, m = rhs.shape
+    size = n * m
+    bnorm = np.sqrt(np.sum(rhs * rhs))
+    x_out[:, :] = 0.0
+    if bnorm == 0.0:
+        return 0
+    vbasis = np.zeros((restart + 1, size))
+    zbasis = np.zeros((restart, size))
+    hmat = np.zeros((restart + 1, restart))
+    cs = np.zeros(restart)
+    sn = np.zeros(restart)
+    gvec = np.zeros(restart + 1)
+    work = np.empty((n, m))
+    zwork = np.empty((n, m))
+    total = 0
+    resid = rhs.copy()
+    while total < maxit:
+        beta = np.sqrt(np.sum(resid * resid))
+        if beta <= tol * bnorm:
+            return total
+        vbasis[0] = resid.ravel() / beta
+        gvec[:] = 0.0
+        gvec[0] = beta
+        k_done = 0
+        for k in range(restart):
+            two_level_precondition(vbasis[k].reshape(n, m), omega, cos_f, sin_f, cos_c,
+                                   sin_c, a_c, b_c, dt_c, x_c, binv_c, abar, bbar, zwork)
+            zbasis[k] = zwork.ravel()
+            jvp(zwork, a, b, dt_mat, l_mat, work)
+            wv = work.ravel().copy()
+            for i in range(k + 1):  # modified Gram-Schmidt
+                hmat[i, k] = np.dot(wv, vbasis[i])
+                wv -= hmat[i, k] * vbasis[i]
+            hmat[k + 1, k] = np.sqrt(np.dot(wv, wv))
+            if hmat[k + 1, k] > 0.0:
+                vbasis[k + 1] = wv / hmat[k + 1, k]
+            for i in range(k):  # apply the earlier rotations
+                t = cs[i] * hmat[i, k] + sn[i] * hmat[i + 1, k]
+                hmat[i + 1, k] = -sn[i] * hmat[i, k] + cs[i] * hmat[i + 1, k]
+                hmat[i, k] = t
+            den = np.sqrt(hmat[k, k] ** 2 + hmat[k + 1, k] ** 2)
+            if den == 0.0:
+                cs[k], sn[k] = 1.0, 0.0
+            else:
+                cs[k], sn[k] = hmat[k, k] / den, hmat[k + 1, k] / den
+            hmat[k, k] = cs[k] * hmat[k, k] + sn[k] * hmat[k + 1, k]
+            hmat[k + 1, k] = 0.0
+            gvec[k + 1] = -sn[k] * gvec[k]
+            gvec[k] = cs[k] * gvec[k]
+            total += 1
+            k_done = k + 1
+            if abs(gvec[k + 1]) <= tol * bnorm or total >= maxit:
+                break
+        # solve the small triangular system and update x
+        y = np.zeros(k_done)
+        for i in range(k_done - 1, -1, -1):
+            s = gvec[i]
+            for c in range(i + 1, k_done):
+                s -= hmat[i, c] * y[c]
+            y[i] = s / hmat[i, i] if hmat[i, i] != 0.0 else 0.0
+        upd = np.zeros(size)
+        for i in range(k_done):
+            upd += y[i] * zbasis[i]
+        x_out += upd.reshape(n, m)
+        jvp(x_out, a, b, dt_mat, l_mat, work)
+        resid = rhs - work
+        if np.sqrt(np.sum(resid * resid)) <= tol * bnorm:
+            return total
+    return -1
+
+
+@njit(cache=True)
+def spectral_tail(f):
+    """Spectral tail of samples f (M = 2H + 1): (estimate, rho, |c_H| envelope).
+
+    The non-increasing envelope of |c_h| (h = 1..H) is fitted on its top third by a
+    geometric decay C rho^h (least squares on log|c_h|). See ``shakenv.periodic._tail``
+    for how the estimate 4 |c_H| rho / (1 - rho) (or 4 |c_H| H if rho >= 0.9) follows.
+    """
+    c = trig_coefficients(f)
+    hmax = c.shape[0] - 1
+    if hmax < 4:
+        return np.inf, 1.0, np.inf
+    env = np.empty(hmax)
+    run = 0.0
+    for h in range(hmax, 0, -1):
+        v = abs(c[h])
+        if v > run:
+            run = v
+        env[h - 1] = run
+    k = max(3, hmax // 3)
+    top = env[hmax - 1]
+    if top == 0.0:
+        return 0.0, 0.0, 0.0
+    sx = sy = sxx = sxy = 0.0
+    for i in range(k):
+        x = float(i)
+        y = math.log(max(env[hmax - k + i], 1e-300))
+        sx += x
+        sy += y
+        sxx += x * x
+        sxy += x * y
+    slope = (k * sxy - sx * sy) / (k * sxx - sx * sx)
+    rho = math.exp(min(slope, 0.0))
+    if rho >= 0.9:
+        return 4.0 * top * hmax, rho, top
+    return 4.0 * top * rho / (1.0 - rho), rho, top
+
+
+@njit(cache=True)
+def worst_tail(top_force, strain, strain_weight):
+    """The largest tail estimate over the top force (M,) and each contact's strain (N, M),
+    the strains weighted by strain_weight. Returns (estimate, rho, top)."""
+    best = spectral_tail(top_force)
+    for k in range(strain.shape[0]):
+        e, r, t = spectral_tail(strain[k])
+        if strain_weight * e > best[0]:
+            best = (strain_weight * e, r, strain_weight * t)
+    return best

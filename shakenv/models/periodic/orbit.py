@@ -1,0 +1,1356 @@
+"""The periodic-orbit model: the steady state of the driven column below onset.
+
+Below onset every contact of the driven column stays closed and the column settles on a
+periodic orbit of the drive's period 2 pi / w0. Its unclamped top contact force first
+touches zero exactly at the force criterion's onset, so the onset follows from the orbit
+alone, with no transient to wait out and no time step bound by the stiffest mode.
+
+``periodic_orbit(column, drive)`` solves the orbit by trigonometric collocation in the
+perturbation coordinates (``shakenv.periodic_kernels`` has the equations), Newton's method
+with the exact, block-tridiagonal Jacobian (O(N M³) per step, M = 2 H + 1 samples per
+period), started from the discrete linear steady state and continued in the amplitude
+where Newton alone does not converge. The number of harmonics H is chosen to meet ``rtol``
+from an estimate of the spectral tail (see ``_tail``). Stability comes from the Floquet
+multipliers of the orbit (the monodromy of the linearised dynamics, one period of an
+L-stable integrator, its largest eigenvalues by Arnoldi).
+
+``onset_orbit(column, omega)`` solves for the drive at which the orbit's top force minimum
+is zero, by Newton on the bordered system (orbit and amplitude together).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import eigh_tridiagonal
+
+from shakenv.column import Column, check_positive
+from shakenv.drive import Drive
+from shakenv.models.linear import linear_response
+from shakenv.models.periodic import kernels as PK
+
+__all__ = ["PeriodicOrbit", "periodic_orbit", "onset_orbit", "OnsetOrbit", "lowest_supported_omega",
+           "MAX_HARMONICS", "MIN_HARMONICS"]
+
+MIN_HARMONICS = 4
+#: Largest number of harmonics the model uses; beyond it (very low drive frequencies,
+#: w0 below ~ w_1 / 100) it refuses and names the time-domain model.
+MAX_HARMONICS = 200
+#: Workspace budget (float64 numbers, ~8 bytes each) of the block elimination, N M².
+MAX_WORKSPACE = 2.5e8
+#: Newton stops after a full step that moved every strain by less than this: Newton with
+#: the exact Jacobian converges quadratically, so the error left is of order STEP_TOL².
+#: (A tighter test would stall at the rounding floor, ~1e-11 in strain at low drive
+#: frequencies, where the column's stiffness spans many decades.)
+STEP_TOL = 1e-9
+NEWTON_MAXIT = 30
+MAX_CONTINUATION_STEPS = 12
+HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
+
+
+# --------------------------------------------------------------------------- helpers
+@lru_cache(maxsize=512)
+@lru_cache(maxsize=512)
+def _lowest_frequency(column: Column) -> float:
+    """Lowest eigenfrequency w_1 (rad/s) of the linearised discrete column."""
+    s = column.linear_stiffnesses
+    diag = s + np.append(s[1:], 0.0)
+    if column.n_beads == 1:
+        return math.sqrt(float(diag[0]))
+    val = eigh_tridiagonal(diag, -s[1:], eigvals_only=True, select="i", select_range=(0, 0))
+    return math.sqrt(float(val[0]))
+
+
+@lru_cache(maxsize=64)
+def _grid(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D, D², cos tau) for M samples (read-only)."""
+    d = PK.spectral_derivative(m)
+    tau = 2.0 * math.pi * np.arange(m) / m
+    d2 = d @ d
+    c = np.cos(tau)
+    for arr in (d, d2, c):
+        arr.setflags(write=False)
+    return d, d2, c
+
+
+def default_harmonics(column: Column, omega: float) -> int:
+    """First guess of H: the harmonics up to about twice the first resonance, at least 8."""
+    w1 = _lowest_frequency(column)
+    return int(min(max(8, math.ceil(2.0 * w1 / omega)), MAX_HARMONICS))
+
+
+@dataclass(frozen=True)
+class _Tail:
+    """Spectral tail of a signal: estimate of the truncation error, decay ratio, |c_H|."""
+
+    estimate: float
+    rho: float
+    top: float
+    harmonics: int
+
+    def harmonics_for(self, rtol: float) -> int:
+        """H at which the geometric tail would fall to rtol / 2 (at least H + 2)."""
+        h = self.harmonics
+        if self.estimate <= rtol:
+            return h
+        if not self.rho < 0.9 or self.top <= 0:
+            return 2 * h
+        need = math.log(0.5 * rtol * (1.0 - self.rho) / (4.0 * self.top * self.rho))
+        grow = math.ceil(need / math.log(self.rho))
+        return int(min(max(h + 2, h + grow), 3 * h))
+
+
+def _tail(f: np.ndarray) -> _Tail:
+    """Truncation error estimate from the spectrum of samples f of a resolved signal.
+
+    The collocation solution's error is of the order of the first neglected harmonics (the
+    neglected tail plus its alias onto the kept ones). Fitting a geometric decay
+    |c_h| ~ C rho^h to the envelope of the top third of the spectrum, the tail beyond H
+    sums to |c_H| rho / (1 - rho); doubled for the alias, and over the two signs of h:
+    4 |c_H| rho / (1 - rho). When the spectrum does not decay geometrically there
+    (rho >= 0.9: not yet resolved), the estimate is 4 |c_H| H, deliberately pessimistic.
+    (``PK.spectral_tail``; ``_Levels`` calibrates it on coarser levels, and
+    ``tests/test_periodic.py`` checks it against refined solutions.)
+    """
+    est, rho, top = PK.spectral_tail(np.ascontiguousarray(f))
+    return _Tail(float(est), float(rho), float(top), (f.shape[0] - 1) // 2)
+
+
+# --------------------------------------------------------------------------- solver
+class _Solver:
+    """Workspaces and the Newton iteration for one (column, omega, M)."""
+
+    def __init__(self, column: Column, omega: float, m: int):
+        _check_workspace(column.n_beads, m)
+        self.column = column
+        self.omega = omega
+        self.m = m
+        n = column.n_beads
+        self.n = n
+        d, d2, self.cos_tau = _grid(m)
+        self.dt_mat = omega * d
+        self.l_mat = omega * omega * d2
+        self.dcos = self.dt_mat @ self.cos_tau  # d/dt of the table's cos(tau)
+        self.xi = np.ascontiguousarray(column.static_compressions)
+        self.load = np.ascontiguousarray(column.static_loads)
+        self.damp = np.ascontiguousarray(column.linear_dampings)
+        shape = (n, m)
+        self.delta = np.empty(shape)
+        self.ddelta = np.empty(shape)
+        self.force = np.empty(shape)
+        self.a = np.empty(shape)
+        self.b = np.empty(shape)
+        self.res = np.empty(shape)
+        self.rhs = np.empty((2, n, m))
+        self.x_store = np.empty((n, m, m))
+        self.y_store = np.empty((2, n, m))
+        self.sol = np.empty((2, n, m))
+        self.weights = np.empty(m)
+        self.factorizations = 0
+        self.krylov_iterations = 0
+        self.pre: _TwoLevel | None = None
+        self.last: tuple[np.ndarray, float] | None = None
+
+    def state(self, w: np.ndarray, amp: float) -> float:
+        """Forces and residual at (w, amp); returns min(1 + e), the orbit exists if > 0."""
+        lo = PK.contact_state(w, amp, self.cos_tau, self.xi, self.load, self.damp,
+                              self.dt_mat, self.delta, self.ddelta, self.force, self.a, self.b)
+        if lo > 0.0:
+            PK.residual(w, self.force, self.l_mat, self.res)
+        self.last = (w, amp)
+        return lo
+
+    def rnorm(self) -> float:
+        """RMS residual in units of g."""
+        return float(np.sqrt(np.mean(self.res * self.res))) / self.column.gravity
+
+    def solve2(self, want_det: bool = False) -> float:
+        """J^{-1} [R, dR/dA0] at the current state into self.sol[0], self.sol[1].
+
+        With a two-level preconditioner (``use_coarse``): GMRES on the exact Jacobian,
+        falling back to the direct elimination if it does not converge.
+        """
+        self.rhs[0] = self.res
+        self.rhs[1] = 0.0
+        self.rhs[1, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)  # -G_0 cos
+        if self.pre is not None and not want_det:
+            if self.pre.solve(self):
+                return 1.0
+            self.pre = None  # GMRES failed: direct from here on
+        sign, _ = PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs,
+                                  self.x_store, self.y_store, want_det)
+        PK.back_substitute(self.x_store, self.y_store, self.sol)
+        self.factorizations += 1
+        return sign
+
+    def use_coarse(self, w: np.ndarray, amp: float, m_coarse: int) -> None:
+        """Solve the linear systems by GMRES, preconditioned with the exact elimination on
+        the coarse grid M_coarse (built at (w, amp) resampled) plus the time-averaged
+        Jacobian for the harmonics above it (``PK.two_level_precondition``)."""
+        self.pre = _TwoLevel(self, w, amp, m_coarse)
+
+    def strain_step(self, dw: np.ndarray, d_amp: float = 0.0) -> float:
+        """max |d delta_k| / Xi_k of a step dw (and a table amplitude step d_amp)."""
+        dd = np.empty_like(dw)
+        dd[0] = d_amp * self.cos_tau - dw[0]
+        dd[1:] = dw[:-1] - dw[1:]
+        return float(np.max(np.abs(dd) / self.xi[:, None]))
+
+    def top_min(self) -> tuple[float, float]:
+        """(min over tau of the unclamped top force (m/s²), tau of the minimum)."""
+        top = self.load[-1] + self.force[-1]
+        return PK.interpolant_min(np.ascontiguousarray(top))
+
+    def margin_slope(self, tau: float, dw_da: np.ndarray) -> float:
+        """d(min_t f_top)/dA0 along the orbit family (envelope theorem), m/s² per m."""
+        u = self._top_gradient(tau)
+        if self.n >= 2:
+            return float(u @ (dw_da[-2] - dw_da[-1]))
+        return float(u @ (self.cos_tau - dw_da[0]))
+
+    def _top_gradient(self, tau: float) -> np.ndarray:
+        """u with d f_top(tau) = u . d delta_top (u = G_top^T l(tau))."""
+        PK.cardinal_weights(tau, self.m, self.weights)
+        return self.a[-1] * self.weights + self.dt_mat.T @ (self.b[-1] * self.weights)
+
+    def newton(self, w: np.ndarray, amp: float, maxit: int = NEWTON_MAXIT
+               ) -> tuple[np.ndarray | None, int, str, np.ndarray | None]:
+        """Newton with backtracking from w at fixed amp.
+
+        Returns (w or None, iterations, why, dw/dA0 at the solution or None). The
+        sensitivity rides along with the last factorisation (one step before the final,
+        tiny update: its error is of the order of that update).
+        """
+        lo = self.state(w, amp)
+        if not lo > 0.0:
+            return None, 0, "a contact is open at the initial guess", None
+        r0 = self.rnorm()
+        for it in range(1, maxit + 1):
+            self.solve2()
+            step = self.sol[0].copy()
+            dw_da = -self.sol[1]
+            size = self.strain_step(step)
+            if not math.isfinite(size):
+                self.state(w, amp)
+                return None, it, "singular Jacobian", None
+            if size < STEP_TOL:  # at or below the rounding floor: take the step, done
+                w = np.ascontiguousarray(w - step)
+                if self.state(w, amp) > 0.0:
+                    return w, it, "converged", dw_da.copy()
+            lam = 1.0
+            while True:
+                w_try = w - lam * step
+                lo = self.state(w_try, amp)
+                if lo > 0.0:
+                    r1 = self.rnorm()
+                    if r1 <= (1.0 - 1e-4 * lam) * r0:
+                        break
+                lam *= 0.5
+                if lam < 1.0 / 256:
+                    self.state(w, amp)
+                    return None, it, "no descent (line search failed)", None
+            w = w_try
+            r0 = r1
+        return None, maxit, f"no convergence in {maxit} Newton iterations", None
+
+
+#: GMRES (two-level preconditioner) instead of the direct elimination on grids this fine
+KRYLOV_MIN_SAMPLES = 29
+KRYLOV_TOL = 1e-10  # relative residual of each linear solve (keeps Newton quadratic)
+KRYLOV_MAXIT = 60
+KRYLOV_REFRESH = 12  # rebuild the coarse elimination when a solve needs more iterations
+
+
+def _trig_tables(m: int) -> tuple[np.ndarray, np.ndarray]:
+    h = (m - 1) // 2
+    tau = 2.0 * math.pi * np.arange(m) / m
+    ph = np.outer(np.arange(h + 1), tau)
+    return np.ascontiguousarray(np.cos(ph)), np.ascontiguousarray(np.sin(ph))
+
+
+class _TwoLevel:
+    """The coarse elimination and tables of the two-level preconditioner (internal)."""
+
+    def __init__(self, fine: _Solver, w: np.ndarray, amp: float, m_coarse: int):
+        self.m_c = m_coarse
+        self.coarse = _Solver(fine.column, fine.omega, m_coarse)
+        self.cos_f, self.sin_f = _trig_tables(fine.m)
+        self.cos_c, self.sin_c = _trig_tables(m_coarse)
+        self.binv = np.empty_like(self.coarse.x_store)
+        self.x = np.empty_like(self.coarse.x_store)
+        self.rebuilds = 0
+        self.build(w, amp)
+
+    def build(self, w: np.ndarray, amp: float) -> None:
+        c = self.coarse
+        wc = _resample(w, self.m_c)
+        if not c.state(wc, amp) > 0:
+            raise ValueError("coarse state with an open contact")
+        PK.factor_store(c.a, c.b, c.dt_mat, c.l_mat, self.x, self.binv)
+        self.rebuilds += 1
+
+    def solve(self, fine: _Solver) -> bool:
+        """GMRES for both right-hand sides; False if either fails."""
+        abar = np.ascontiguousarray(fine.a.mean(axis=1))
+        bbar = np.ascontiguousarray(fine.b.mean(axis=1))
+        c = self.coarse
+        worst = 0
+        for r in range(2):
+            its = PK.gmres_two_level(
+                fine.rhs[r], fine.a, fine.b, fine.dt_mat, fine.l_mat, fine.omega,
+                self.cos_f, self.sin_f, self.cos_c, self.sin_c, c.a, c.b, c.dt_mat, self.x,
+                self.binv, abar, bbar, KRYLOV_TOL, 30, KRYLOV_MAXIT, fine.sol[r])
+            if its < 0:
+                return False
+            fine.krylov_iterations += its
+            worst = max(worst, its)
+        if worst > KRYLOV_REFRESH and fine.last is not None:
+            # the iterate has moved away from the coarse state: rebuild at the current one
+            try:
+                self.build(*fine.last)
+            except ValueError:
+                return True
+        return True
+
+
+def _linear_guess(column: Column, omega: float, amp: float, m: int) -> np.ndarray:
+    """The discrete linear steady state sampled on the collocation grid, (N, M) m."""
+    tau = 2.0 * math.pi * np.arange(m) / m
+    with np.errstate(all="ignore"):
+        wk = linear_response(column, omega, full=True)[1:]
+    if not np.all(np.isfinite(wk)):  # exactly at an undamped resonance
+        return np.zeros((column.n_beads, m))
+    return np.ascontiguousarray(np.real(amp * wk[:, None] * np.exp(1j * tau)[None, :]))
+
+
+def _continue(solver: _Solver, amp: float, w_guess: np.ndarray | None):
+    """Orbit at amp: Newton from the guess, else continuation in amplitude from rest.
+
+    Returns (w or None, Newton iterations, continuation steps, message, dw/dA0).
+    """
+    col, omega, m = solver.column, solver.omega, solver.m
+    guess = w_guess if w_guess is not None else _linear_guess(col, omega, amp, m)
+    w, its, why, sens = solver.newton(guess, amp)
+    if w is not None:
+        return w, its, 0, why, sens
+    total = its
+    a_ok = 0.0
+    w_ok = np.zeros_like(guess)
+    sens_ok = _linear_guess(col, omega, 1.0, m)  # dw/dA0 at rest
+    step = 0.5 * amp
+    steps = 0
+    while steps < MAX_CONTINUATION_STEPS:
+        a_try = min(a_ok + step, amp)
+        pred = np.ascontiguousarray(w_ok + (a_try - a_ok) * sens_ok)
+        w_new, its, why, sens = solver.newton(pred, a_try)
+        total += its
+        steps += 1
+        if w_new is None:
+            step *= 0.5
+            if step < 1e-6 * amp:
+                break
+            continue
+        a_ok, w_ok, sens_ok = a_try, w_new, sens
+        if a_ok >= amp:
+            return w_ok, total, steps, "converged (continuation in amplitude)", sens_ok
+        step = min(2.0 * step, amp - a_ok)
+    return None, total, steps, (f"no closed-contact orbit found (continuation in amplitude "
+                                f"reached A0 = {a_ok:.4g} m of {amp:.4g} m)"), None
+
+
+# --------------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class PeriodicOrbit:
+    """A periodic orbit of the driven column with every contact closed. SI units.
+
+    Attributes
+    ----------
+    column, drive : Column, Drive
+    margin_force : float
+        min over the period of the unclamped top contact force per unit mass over its
+        static value g (1 at rest, 0 at the force criterion's onset, < 0 beyond), located
+        on the trigonometric interpolant. NaN when no orbit was found.
+    margin_geometric : float
+        min over the period of the top overlap over its static value Xi_top (interpolant).
+    response : complex
+        A_N / A0 of the fundamental (the discrete linear model's W_N at small amplitude).
+    harmonics : int
+        H; the orbit is sampled at M = 2 H + 1 points per period.
+    truncation_error : float
+        Estimated error of the margins (units of g, Xi_top) from the spectral tail
+        (``_tail``): the largest of the top force's tail and 1.5 x every strain's tail.
+    residual : float
+        RMS residual of the collocation equations at the solution, in units of g.
+    newton_iterations, continuation_steps : int
+    stable : bool or None
+        Every Floquet multiplier inside the unit circle (None: not computed).
+    floquet_max : float
+        Largest Floquet multiplier modulus (NaN: not computed).
+    contacts_hold : bool
+        Every contact stays closed with a non-negative unclamped force over the period: the
+        orbit is then the physical steady state (if stable). False: the unclamped orbit
+        pulls somewhere, i.e. the force criterion has fired (``separated``).
+    min_contact_force : float
+        min over contacts and period of the unclamped contact force over its static value.
+    time_of_min_force : float
+        Time (s, in [0, 2 pi / w0)) of the top force minimum.
+    converged : bool
+        Newton converged and the truncation error estimate meets rtol.
+    message : str
+    wall_time : float
+        Seconds.
+    jacobian_sign : int
+        Sign of det of the collocation Jacobian when it was computed (0 if not): +1 on the
+        branch that continues the static column, until the first fold (a real Floquet
+        multiplier crossing +1) flips it.
+    t, w, v, forces : ndarray or None
+        With ``samples=True``: times (M,) s; displacements and velocities (M, N+1) of the
+        table and beads (m, m/s); unclamped contact forces per unit mass (M, N), m/s².
+    """
+
+    column: Column
+    drive: Drive
+    margin_force: float
+    margin_geometric: float
+    response: complex
+    harmonics: int
+    truncation_error: float
+    residual: float
+    newton_iterations: int
+    continuation_steps: int
+    stable: bool | None
+    floquet_max: float
+    contacts_hold: bool
+    min_contact_force: float
+    time_of_min_force: float
+    converged: bool
+    message: str
+    wall_time: float
+    jacobian_sign: int = 0
+    t: np.ndarray | None = field(default=None, repr=False)
+    w: np.ndarray | None = field(default=None, repr=False)
+    v: np.ndarray | None = field(default=None, repr=False)
+    forces: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def found(self) -> bool:
+        """An orbit with every contact geometrically closed was found."""
+        return math.isfinite(self.margin_force)
+
+    @property
+    def separated(self) -> bool:
+        """The force criterion fired: the top force minimum is below zero (or no orbit)."""
+        return (not self.found) or self.margin_force < 0.0
+
+    @property
+    def gamma(self) -> float:
+        """Froude number of the drive."""
+        return self.drive.froude(self.column.gravity)
+
+    @property
+    def inverse_response(self) -> float:
+        """1 / |A_N / A0|."""
+        return 1.0 / abs(self.response) if self.response else math.inf
+
+
+@dataclass
+class _Solution:
+    """A converged collocation solution (internal)."""
+
+    solver: _Solver
+    w: np.ndarray
+    amp: float
+    iterations: int
+    steps: int
+    message: str
+    sens: np.ndarray | None = None
+
+
+#: contacts_hold tolerates this much negative force (units of the static load): the
+#: onset orbit itself has a top force minimum of 0 to the solver's precision.
+HOLD_TOLERANCE = 1e-9
+
+
+def _measure(sol: _Solution) -> dict:
+    """Margins, response, validity and truncation error of a converged solution."""
+    s = sol.solver
+    s.state(sol.w, sol.amp)
+    top_force = (s.load[-1] + s.force[-1]) / s.load[-1]
+    f_min, tau_min = PK.interpolant_min(np.ascontiguousarray(top_force))
+    overlap_top = 1.0 + s.delta[-1] / s.xi[-1]
+    g_min, _ = PK.interpolant_min(np.ascontiguousarray(overlap_top))
+    rel = (s.load[:, None] + s.force) / s.load[:, None]
+    mins = rel.min(axis=1)
+    for k in np.nonzero(mins < 0.1)[0]:  # refine on the interpolant where it gets small
+        mins[k] = PK.interpolant_min(np.ascontiguousarray(rel[k]))[0]
+    mins[-1] = min(mins[-1], f_min)
+    # the margins' error: the top force's tail, or 1.5 x a strain's ((1+e)^{3/2})
+    est, rho, top = PK.worst_tail(np.ascontiguousarray(top_force),
+                                  np.ascontiguousarray(s.delta / s.xi[:, None]), 1.5)
+    worst = _Tail(float(est), float(rho), float(top), (s.m - 1) // 2)
+    c1 = PK.trig_coefficients(np.ascontiguousarray(sol.w[-1]))[1]
+    return {"margin_force": float(f_min), "margin_geometric": float(g_min),
+            "tau_min": float(tau_min), "min_contact_force": float(np.min(mins)),
+            "tail": worst, "truncation_error": float(worst.estimate),
+            "response": complex(2.0 * c1 / sol.amp), "residual": s.rnorm()}
+
+
+def _resample(w: np.ndarray, m_new: int) -> np.ndarray:
+    out = np.empty((w.shape[0], m_new))
+    PK.resample(np.ascontiguousarray(w), m_new, out)
+    return out
+
+
+#: A first level of harmonics is trusted alone when its tail estimate is below rtol / this.
+#: (Against refined references over N = 10, 60, beta = 10..1000, w0 = 20..300 rad/s, the
+#: tail estimate underestimated the error by up to ~25x where weak damping gives bumpy
+#: spectra: see tests/test_periodic.py.)
+SINGLE_LEVEL_SAFETY = 100.0
+
+
+def _next_harmonics(h: int, predicted: int) -> int:
+    """Next level: the tail fit's prediction, at least HARMONIC_GROWTH x and at most 2 x H."""
+    return int(min(MAX_HARMONICS, 2 * h, max(math.ceil(HARMONIC_GROWTH * h), predicted)))
+
+
+class _Levels:
+    """Error estimates along a sequence of harmonic levels, calibrated on the scene.
+
+    Each level has a value (a margin, or ln A0 at onset), a tail estimate, the fitted
+    decay rho of its spectrum and its H. Once a finer level exists, two estimates of its
+    error are formed and the larger is kept:
+
+    * calibrated tail: |value - value_i| measures the error of each coarser level i, and
+      its ratio to tail_i how far the tail estimate under- or overestimates on this scene;
+      the newest tail times the largest such ratio (at least 1);
+    * the difference to the previous level, |value - value_prev|, carried forward by the
+      observed convergence rate |d_k / d_(k-1)| of the successive differences once three
+      levels exist (the plain difference before: a fitted spectral decay can hide a
+      resonance of the column just above H, e.g. at w0 = 50 rad/s on the paper's column,
+      where the harmonics 11 and 15 meet its third and fourth modes).
+
+    A first level is accepted alone only if its tail is below rtol / SINGLE_LEVEL_SAFETY.
+    """
+
+    def __init__(self, rtol: float):
+        self.rtol = rtol
+        self.history: list[tuple[float, float, int]] = []  # (value, tail, H)
+
+    def add(self, value: float, tail: _Tail) -> tuple[bool, float]:
+        """Record a level; returns (accept, error estimate)."""
+        est = tail.estimate
+        if not self.history:
+            self.history.append((value, est, tail.harmonics))
+            return est <= self.rtol / SINGLE_LEVEL_SAFETY, est
+        ratio = 1.0
+        for v, t, _ in self.history:
+            if t > 0 and math.isfinite(t):
+                ratio = max(ratio, abs(value - v) / t)
+        d = abs(value - self.history[-1][0])
+        carried = d
+        if len(self.history) >= 2:
+            d_prev = abs(self.history[-1][0] - self.history[-2][0])
+            if d_prev > 0:
+                carried = d * min(1.0, d / d_prev)
+        self.history.append((value, est, tail.harmonics))
+        err = max(est * ratio, carried)
+        return err <= self.rtol, err
+
+
+def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmonics,
+                    w_guess: np.ndarray | None = None):
+    """Solve at amp; with harmonics="auto" raise H until the error estimate meets rtol.
+
+    The error estimate of a level is its spectral tail estimate calibrated on the coarser
+    levels (``_Levels``). Returns (solution or None, measures or None, message).
+    """
+    auto = harmonics == "auto"
+    h = default_harmonics(column, omega) if auto else int(harmonics)
+    if w_guess is not None and auto:
+        h = max(h, (w_guess.shape[1] - 1) // 2)
+    its = steps = 0
+    guess = w_guess
+    levels = _Levels(rtol)
+    while True:
+        m = 2 * h + 1
+        solver = _Solver(column, omega, m)
+        if guess is not None and guess.shape[1] != m:
+            guess = _resample(guess, m)
+        w, i, st, why, sens = _continue(solver, amp, guess)
+        its += i
+        steps += st
+        if w is None:
+            return None, None, why
+        sol = _Solution(solver, w, amp, its, steps, why, sens)
+        meas = _measure(sol)
+        if not auto:
+            return sol, meas, why
+        ok, err = levels.add(meas["margin_force"], meas["tail"])
+        meas["truncation_error"] = err
+        if ok:
+            return sol, meas, why
+        if h >= MAX_HARMONICS:
+            return sol, meas, (f"truncation error estimate {err:.2g} > rtol {rtol:g} at the "
+                               f"largest H = {MAX_HARMONICS}")
+        h = _next_harmonics(h, meas["tail"].harmonics_for(rtol))
+        guess = w
+
+
+def _check_workspace(n: int, m: int) -> None:
+    need = float(n) * m * m
+    if need > MAX_WORKSPACE:
+        raise ValueError(
+            f"the periodic model needs N M² = {n} x {m}² = {need:.3g} float64 of workspace "
+            f"(> MAX_WORKSPACE = {MAX_WORKSPACE:.3g}); use the time-domain model "
+            "(shakenv.simulate) for this scene")
+
+
+def _check_harmonics(harmonics) -> int | str:
+    ok = harmonics == "auto" if isinstance(harmonics, str) else (
+        not isinstance(harmonics, bool) and isinstance(harmonics, int | np.integer)
+        and MIN_HARMONICS <= harmonics <= MAX_HARMONICS)
+    if not ok:
+        raise ValueError(f"harmonics must be 'auto' or an integer in "
+                         f"[{MIN_HARMONICS}, {MAX_HARMONICS}], got {harmonics!r}")
+    return harmonics if isinstance(harmonics, str) else int(harmonics)
+
+
+def _check_rtol(rtol) -> float:
+    rtol = check_positive("rtol", rtol)
+    if not 1e-12 <= rtol < 1.0:
+        raise ValueError(f"rtol must lie in [1e-12, 1), got {rtol!r}")
+    return rtol
+
+
+def lowest_supported_omega(column: Column) -> float:
+    """Lowest drive frequency (rad/s) for which harmonics="auto" starts within
+    ``MAX_HARMONICS``: 2 w_1 / MAX_HARMONICS."""
+    return 2.0 * _lowest_frequency(column) / MAX_HARMONICS
+
+
+def _check_frequency(column: Column, omega: float, harmonics) -> None:
+    if harmonics == "auto":
+        lowest = lowest_supported_omega(column)
+        if omega < lowest:
+            raise ValueError(
+                f"omega = {omega:.6g} rad/s is below the periodic model's range: omega must "
+                f"be >= 2 w_1 / MAX_HARMONICS = {lowest:.4g} rad/s for this column "
+                f"(w_1 = {_lowest_frequency(column):.4g} rad/s; slower drives excite more "
+                f"than {MAX_HARMONICS} harmonics); use the time-domain model "
+                "(shakenv.simulate)")
+
+
+def _samples(sol: _Solution) -> dict:
+    s = sol.solver
+    s.state(sol.w, sol.amp)
+    t = 2.0 * math.pi * np.arange(s.m) / s.m / s.omega
+    full = np.vstack([sol.amp * s.cos_tau[None, :], sol.w])  # (N+1, M)
+    vel = full @ s.dt_mat.T
+    forces = s.load[:, None] + s.force
+    return {"t": t, "w": full.T.copy(), "v": vel.T.copy(), "forces": forces.T.copy()}
+
+
+def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict | None,
+                msg: str, rtol: float, stability: bool, wall0: float, samples: bool,
+                jacobian_sign: int = 0) -> PeriodicOrbit:
+    if sol is None:
+        nan = math.nan
+        return PeriodicOrbit(
+            column=column, drive=drive, margin_force=nan, margin_geometric=nan,
+            response=complex(nan, nan), harmonics=0, truncation_error=math.inf,
+            residual=nan, newton_iterations=0, continuation_steps=0, stable=None,
+            floquet_max=nan, contacts_hold=False, min_contact_force=nan,
+            time_of_min_force=nan, converged=False, message=msg,
+            wall_time=time.perf_counter() - wall0)
+    fl = math.nan
+    stable = None
+    if stability:
+        fl = floquet_max(sol)
+        # asymptotically stable beyond the tangent integrator's accuracy (<~1e-4 at 64 steps
+        # per mode-1 period against the exact multipliers of the linear column, beta = 0
+        # to 127); an undamped column is conservative: at best neutrally stable
+        stable = bool(fl < 1.0 - FLOQUET_MARGIN and column.beta > 0)
+    trunc = meas["truncation_error"]
+    newton_ok = msg.startswith("converged")
+    converged = trunc <= rtol and newton_ok
+    hold = bool(meas["min_contact_force"] >= -HOLD_TOLERANCE)
+    message = msg
+    if newton_ok and trunc > rtol:
+        message = f"truncation error estimate {trunc:.2g} > rtol {rtol:g}"
+    if stable is False:
+        message += (f"; not asymptotically stable (largest Floquet multiplier {fl:.5g}"
+                    + (", no damping: beta = 0" if column.beta == 0 else "") + ")")
+    if not hold:
+        message += "; an unclamped contact force goes negative (force criterion fired)"
+    extra = _samples(sol) if samples else {}
+    return PeriodicOrbit(
+        column=column, drive=drive, margin_force=meas["margin_force"],
+        margin_geometric=meas["margin_geometric"], response=meas["response"],
+        harmonics=(sol.solver.m - 1) // 2, truncation_error=trunc,
+        residual=meas["residual"], newton_iterations=sol.iterations,
+        continuation_steps=sol.steps, stable=stable, floquet_max=fl, contacts_hold=hold,
+        min_contact_force=meas["min_contact_force"],
+        time_of_min_force=meas["tau_min"] / drive.omega, converged=converged,
+        message=message, wall_time=time.perf_counter() - wall0,
+        jacobian_sign=jacobian_sign, **extra)
+
+
+def periodic_orbit(column: Column, drive: Drive, *, rtol: float = 1e-6,
+                   harmonics: int | str = "auto", stability: bool = True,
+                   samples: bool = False) -> PeriodicOrbit:
+    """The periodic orbit of the column under the drive, with every contact closed.
+
+    Parameters
+    ----------
+    column : Column
+    drive : Drive
+        A0 > 0 (m) and w0 >= ``lowest_supported_omega(column)`` (rad/s).
+    rtol : float
+        Target for the truncation error of the margins (units of g and Xi_top); in
+        [1e-12, 1).
+    harmonics : int or "auto"
+        H (M = 2 H + 1 samples per period), or "auto": from ~2 w_1 / w0, raised as the
+        geometric fit of the spectral tail predicts, until its estimate meets rtol.
+    stability : bool
+        Compute the largest Floquet multiplier (``floquet_max``, ``stable``).
+    samples : bool
+        Return the orbit's samples over one period (t, w, v, forces).
+
+    Returns
+    -------
+    PeriodicOrbit
+        ``found`` False (margins NaN) when no orbit with every contact closed exists or
+        Newton with continuation in amplitude did not find one; ``contacts_hold`` False
+        when the orbit exists but an unclamped contact force goes negative on it (the
+        force criterion has fired; the physical column is not on this orbit).
+    """
+    wall0 = time.perf_counter()
+    if not isinstance(column, Column):
+        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    if not isinstance(drive, Drive):
+        raise ValueError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
+    if not drive.amplitude > 0:
+        raise ValueError(f"drive.amplitude must be > 0 m for a periodic orbit, got "
+                         f"{drive.amplitude!r} (at A0 = 0 the orbit is the static column)")
+    rtol = _check_rtol(rtol)
+    harmonics = _check_harmonics(harmonics)
+    _check_frequency(column, drive.omega, harmonics)
+    sol, meas, msg = _solve_adaptive(column, drive.omega, drive.amplitude, rtol, harmonics)
+    return _make_orbit(column, drive, sol, meas, msg, rtol, stability, wall0, samples)
+
+
+# --------------------------------------------------------------------------- Floquet
+def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
+    """a_k, b_k of the tangent dynamics at tau = 2 pi (i + shift) / steps, (steps, N)."""
+    s = sol.solver
+    s.state(sol.w, sol.amp)
+    c = np.array([PK.trig_coefficients(np.ascontiguousarray(s.delta[k])) for k in range(s.n)])
+    hmax = (s.m - 1) // 2
+    tau = 2.0 * math.pi * (np.arange(steps) + shift) / steps
+    h = np.arange(1, hmax + 1)
+    ph = np.exp(1j * np.outer(tau, h))  # (steps, H)
+    delta = c[:, 0].real[None, :] + 2.0 * np.real(ph @ c[:, 1:].T)
+    ddelta = 2.0 * np.real((1j * h[None, :] * ph) @ c[:, 1:].T) * s.omega
+    e = delta / s.xi[None, :]
+    sq = np.sqrt(np.maximum(1.0 + e, 1e-300))
+    a = (1.5 * s.load[None, :] * sq / s.xi[None, :]
+         + 0.5 * s.damp[None, :] * ddelta / (s.xi[None, :] * sq))
+    b = s.damp[None, :] * sq
+    return np.ascontiguousarray(a), np.ascontiguousarray(b)
+
+
+#: an orbit is called stable when its largest Floquet multiplier is below 1 - this
+FLOQUET_MARGIN = 1e-3
+
+
+def _tangent_steps(sol: _Solution) -> int:
+    """Steps per period of the tangent integration: >= 8 per highest harmonic, >= 64 per
+    period of the lowest mode (where multipliers can approach 1: error < 1e-4 there against
+    the exact multipliers of the linear column), >= 64."""
+    s = sol.solver
+    w1 = _lowest_frequency(s.column)
+    return int(max(8 * ((s.m - 1) // 2), math.ceil(64 * w1 / s.omega), 64))
+
+
+def floquet_max(sol: _Solution, steps: int | None = None) -> float:
+    """Largest Floquet multiplier modulus of a converged orbit.
+
+    The monodromy is one period of the tangent dynamics (``propagate_tangent``: L-stable
+    SDIRK2 on ``_tangent_steps`` steps, so that the stiff, heavily damped modes get
+    multipliers near 0); its largest eigenvalues come from ARPACK
+    (scipy.sparse.linalg.eigs) on the matrix-free map, or from the dense monodromy when
+    2N <= 24.
+    """
+    from scipy.sparse.linalg import LinearOperator, eigs
+
+    s = sol.solver
+    n = s.n
+    steps = steps or _tangent_steps(sol)
+    gam = 1.0 - 1.0 / math.sqrt(2.0)
+    a1, b1 = _tangent_coefficients(sol, steps, gam)
+    a2, b2 = _tangent_coefficients(sol, steps, 1.0)
+    h = 2.0 * math.pi / s.omega / steps
+
+    def mono(z: np.ndarray) -> np.ndarray:
+        z = np.asarray(z, dtype=np.float64).ravel()
+        p = z[:n].copy()
+        v = z[n:].copy()
+        PK.propagate_tangent(a1, b1, a2, b2, h, p, v)
+        return np.concatenate([p, v])
+
+    dim = 2 * n
+    if dim <= 24:
+        mat = np.column_stack([mono(col) for col in np.eye(dim)])
+        return float(np.max(np.abs(np.linalg.eigvals(mat))))
+    op = LinearOperator((dim, dim), matvec=mono, dtype=np.float64)
+    vals = eigs(op, k=4, which="LM", return_eigenvectors=False, tol=1e-6,
+                ncv=min(dim - 1, 20), v0=np.ones(dim))
+    return float(np.max(np.abs(vals)))
+
+
+# --------------------------------------------------------------------------- onset
+@dataclass(frozen=True)
+class OnsetOrbit:
+    """The force criterion's onset on the periodic orbit at one drive frequency.
+
+    Attributes
+    ----------
+    gamma : float
+        Gamma_c = A0 w0² / g at which the orbit's top force minimum is zero (NaN: failed).
+    amplitude : float
+        A0 in m.
+    orbit : PeriodicOrbit
+        The orbit at onset (margin_force = 0 to the solver's precision), with its samples.
+    iterations : int
+        Newton iterations, all phases.
+    factorizations : int
+        Block eliminations of the Jacobian (the unit of cost).
+    converged : bool
+        The search converged, ``error_bound`` meets rtol and the orbit is not unstable.
+    message : str
+    wall_time : float
+        Seconds.
+    error_bound : float
+        Estimated relative error of Gamma_c from the harmonics' truncation: the orbit's
+        margin truncation error over ``log_slope``.
+    log_slope : float
+        |d margin / d ln A0| at onset (how fast the margin falls through zero).
+    """
+
+    gamma: float
+    amplitude: float
+    orbit: PeriodicOrbit
+    iterations: int
+    factorizations: int
+    converged: bool
+    message: str
+    wall_time: float
+    error_bound: float = math.inf
+    log_slope: float = math.nan
+
+
+#: the bracketed Newton on A0 hands over to the bordered Newton below this relative step
+BORDERED_SWITCH = 1e-3
+
+
+class _OnsetSearch:
+    """The root of m(A0) = min_t f_top(t) on the orbit family at one frequency (internal).
+
+    Three phases, each falling back to the next:
+
+    1. Newton on m(A0) with the orbit re-solved at each amplitude (warm-started along
+       dw/dA0), kept inside a bracket [lo, hi]: lo holds (m >= 0), hi has m < 0 or no
+       closed-contact orbit. The margin typically falls ever faster towards onset, so an
+       unguarded step from below overshoots, often beyond the orbit's existence.
+    2. Within ``BORDERED_SWITCH`` of the root: Newton on the bordered system (orbit and A0
+       together, min_t f_top = 0 as the extra equation), one elimination per step,
+       quadratic.
+    3. If the minimum jumps between two local minima of f_top (at low drive frequencies the
+       top bead floats nearly weightless over part of the cycle and the column's ringing
+       puts several shallow minima there, so m(A0) has kinks) the Newton phases cycle:
+       then scipy's brentq on the bracket, each evaluation an orbit solve.
+    """
+
+    def __init__(self, solver: _Solver):
+        self.s = solver
+        self.lo = 0.0
+        self.hi = math.inf
+        self.points: list[tuple[float, np.ndarray, np.ndarray]] = []  # (amp, w, dw/dA0)
+        self.iterations = 0
+        self.slope = math.nan
+
+    def _book(self, amp: float, f: float) -> None:
+        if f >= 0:
+            self.lo = max(self.lo, amp)
+        else:
+            self.hi = min(self.hi, amp)
+
+    def add(self, amp: float, w: np.ndarray, sens: np.ndarray) -> float:
+        """Record a converged orbit; returns its top force minimum (m/s²)."""
+        self.s.state(w, amp)
+        f, _ = self.s.top_min()
+        self._book(amp, f)
+        self.points.append((amp, w, sens))
+        return f
+
+    def solve_at(self, amp: float) -> float | None:
+        """Top force minimum of the orbit at amp, warm-started from the nearest point."""
+        a0, w0, sens0 = min(self.points, key=lambda p: abs(p[0] - amp))
+        pred = np.ascontiguousarray(w0 + sens0 * (amp - a0))
+        w, its, _, sens = self.s.newton(pred, amp)
+        self.iterations += its
+        if w is None:
+            self.hi = min(self.hi, amp)
+            return None
+        return self.add(amp, w, sens)
+
+    def newton_phase(self) -> bool:
+        """Phase 1; True once within BORDERED_SWITCH of the root."""
+        s = self.s
+        amp, w, sens = self.points[-1]
+        for _ in range(40):
+            s.state(w, amp)
+            f, tau = s.top_min()
+            slope = s.margin_slope(tau, sens)
+            a_new = amp - f / slope if slope < 0 else (2.0 * amp if f > 0 else 0.5 * amp)
+            if not self.lo < a_new < self.hi:
+                a_new = 0.5 * (self.lo + self.hi) if math.isfinite(self.hi) else 2.0 * amp
+            if abs(a_new - amp) <= BORDERED_SWITCH * amp:
+                return True
+            if self.solve_at(a_new) is not None:
+                amp, w, sens = self.points[-1]
+            elif self.hi - self.lo <= 1e-12 * self.hi:
+                return False
+        return False
+
+    def bordered_phase(self, maxit: int = 12, max_change: float = 0.3,
+                       start: tuple[float, np.ndarray] | None = None
+                       ) -> tuple[np.ndarray, float] | None:
+        """Phase 2 from the last point (or ``start`` = (A0, w), which need not be a
+        converged orbit): damped Newton on the bordered system.
+
+        Each step: one elimination with the two right-hand sides R and dR/dA0, then
+        dA0 = (u.x1 - f) / (m_A - u.x2) by the bordering lemma. The amplitude changes by
+        at most ``max_change`` (relative) per step, and a step that would open a contact is
+        halved. Returns (w, A0) at the root, or None (no convergence, or the minimum
+        jumped between local minima of f_top: a kink).
+        """
+        s = self.s
+        amp, w = start if start is not None else self.points[-1][:2]
+        lo = s.state(w, amp)
+        tau_prev = None
+        size_prev = math.inf
+        spacing = 2.0 * math.pi / s.m
+        for _ in range(maxit):
+            if not lo > 0:
+                return None
+            f, tau = s.top_min()
+            if tau_prev is not None and abs(
+                    (tau - tau_prev + math.pi) % (2.0 * math.pi) - math.pi) > 2.0 * spacing:
+                return None
+            tau_prev = tau
+            s.solve2()
+            self.iterations += 1
+            x1, x2 = s.sol[0], s.sol[1]
+            u = s._top_gradient(tau)
+            if s.n >= 2:
+                gx1 = float(u @ (x1[-2] - x1[-1]))
+                gx2 = float(u @ (x2[-2] - x2[-1]))
+                m_a = 0.0
+            else:  # the table is the top contact's lower side
+                gx1 = float(-u @ x1[0])
+                gx2 = float(-u @ x2[0])
+                m_a = float(u @ s.cos_tau)
+            denom = m_a - gx2
+            if denom == 0.0 or not math.isfinite(denom):
+                return None
+            d_amp = (gx1 - f) / denom
+            self.slope = denom  # d(min f_top)/dA0 at this point, (m/s²)/m
+            step = -x1 - x2 * d_amp
+            size = max(s.strain_step(step, d_amp), abs(d_amp) / amp)
+            lam = min(1.0, max_change * amp / abs(d_amp)) if d_amp != 0 else 1.0
+            while True:
+                w_try = np.ascontiguousarray(w + lam * step)
+                a_try = amp + lam * d_amp
+                lo = s.state(w_try, a_try) if a_try > 0 else -1.0
+                if lo > 0:
+                    break
+                lam *= 0.5
+                if lam < 1.0 / 64:
+                    return None
+            w, amp = w_try, a_try
+            if lam == 1.0 and (size < STEP_TOL or (
+                    size_prev < 1e-2 and size * (size / size_prev**2) * size
+                    < 0.1 * STEP_TOL)):
+                # in the quadratic regime the next step would be ~ (size/size_prev²) size²
+                return w, amp
+            size_prev = size if lam == 1.0 else math.inf
+        return None
+
+    def brent_phase(self) -> tuple[np.ndarray, float] | None:
+        """Phase 3: brentq on the bracket; a drive without an orbit counts as negative."""
+        from scipy.optimize import brentq
+
+        if not (self.lo > 0 and math.isfinite(self.hi)):
+            return None
+        g = self.s.column.gravity
+
+        def fun(amp: float) -> float:
+            f = self.solve_at(amp)
+            return -1.0 if f is None else f / g
+
+        try:
+            root = brentq(fun, self.lo, self.hi, xtol=1e-14 * self.hi, rtol=1e-14,
+                          maxiter=200)
+        except (RuntimeError, ValueError):
+            return None
+        # the root's own orbit (an existing orbit within the final bracket)
+        if fun(root) == -1.0:
+            return None
+        amp, w, _ = min(self.points, key=lambda p: abs(p[0] - root))
+        return w, amp
+
+    def run(self) -> tuple[np.ndarray | None, float, str]:
+        got = self.bordered_phase()  # from the start orbit: usually enough
+        if got is not None:
+            return got[0], got[1], "converged"
+        if self.newton_phase():
+            got = self.bordered_phase()
+            if got is not None:
+                return got[0], got[1], "converged"
+        got = self.brent_phase()
+        if got is not None:
+            return got[0], got[1], "converged (brentq: the top force minimum has kinks)"
+        return None, math.nan, (f"the onset search did not converge (A0 bracket "
+                                f"[{self.lo:.6g}, {self.hi:.6g}] m)")
+
+
+def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
+                harmonics: int | str = "auto", stability: bool = True,
+                guess: OnsetOrbit | None = None) -> OnsetOrbit:
+    """Gamma_c of the force criterion on the periodic orbit at drive frequency omega.
+
+    Start: ``guess`` (the onset at a nearby frequency, for continuation: its orbit and
+    Gamma) or the orbit at 0.8 x the linear model's threshold; then ``_OnsetSearch``.
+    With harmonics="auto", H is raised as the onset orbit's spectral tail predicts and the
+    search re-run from the resampled onset, until the truncation error estimate meets rtol.
+    """
+    wall0 = time.perf_counter()
+    if not isinstance(column, Column):
+        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    omega = check_positive("omega", omega, unit="rad/s")
+    rtol = _check_rtol(rtol)
+    harmonics = _check_harmonics(harmonics)
+    _check_frequency(column, omega, harmonics)
+    if guess is not None and not isinstance(guess, OnsetOrbit):
+        raise ValueError(f"guess must be an OnsetOrbit or None, got {type(guess).__name__}")
+    g = column.gravity
+    auto = harmonics == "auto"
+    h = default_harmonics(column, omega) if auto else int(harmonics)
+    start_w = None
+    start_amp = math.nan
+    if guess is not None and guess.orbit.found and guess.orbit.w is not None:
+        start_w = np.ascontiguousarray(guess.orbit.w[:, 1:].T)
+        start_amp = guess.gamma * g / omega**2
+        if auto:
+            h = max(h, (start_w.shape[1] - 1) // 2)
+    iterations = factorizations = 0
+    levels = _Levels(rtol)
+    while True:
+        solver = _Solver(column, omega, 2 * h + 1)
+        search = _OnsetSearch(solver)
+        got = None
+        if start_w is not None:  # a nearby onset: polish it directly
+            sw = start_w if start_w.shape[1] == solver.m else _resample(start_w, solver.m)
+            sw = np.ascontiguousarray(sw)
+            got = search.bordered_phase(start=(start_amp, sw))
+            if got is None:
+                w0, its, _, sens = solver.newton(sw, start_amp)
+                iterations += its
+                if w0 is not None:
+                    search.add(start_amp, w0, sens)
+        if got is None and not search.points:
+            with np.errstate(all="ignore"):
+                g_lin = float(1.0 / abs(linear_response(column, omega)))
+            if not (math.isfinite(g_lin) and g_lin > 0):
+                g_lin = 1.0
+            amp0 = 0.8 * min(g_lin, 1.0) * g / omega**2
+            # the bordered Newton straight from the linear steady state, else from the
+            # converged orbit there
+            got = search.bordered_phase(start=(amp0, _linear_guess(column, omega, amp0,
+                                                                   solver.m)))
+            if got is None:
+                w0, its, _, why, sens = _continue(solver, amp0, None)
+                iterations += its
+                if w0 is None:
+                    factorizations += solver.factorizations
+                    return _failed_onset(column, omega, why, iterations, factorizations,
+                                         wall0)
+                search.add(amp0, w0, sens)
+        if got is not None:
+            w, amp, msg = got[0], got[1], "converged"
+        else:
+            w, amp, msg = search.run()
+        iterations += search.iterations
+        factorizations += solver.factorizations
+        if w is None:
+            return _failed_onset(column, omega, msg, iterations, factorizations, wall0)
+        sol = _Solution(solver, w, amp, iterations, 0, msg)
+        meas = _measure(sol)
+        slope = search.slope
+        if not math.isfinite(slope):  # (the brentq path) one more elimination
+            solver.state(w, amp)
+            solver.solve2()
+            factorizations += 1
+            slope = solver.margin_slope(solver.top_min()[1], -solver.sol[1])
+        # relative error of Gamma_c from the margin's truncation error and the margin's
+        # slope in ln A0 at onset (the margin falls by |A0 dm/dA0| per unit ln A0)
+        log_slope = abs(amp * slope) / g
+        tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
+        t = meas["tail"]
+        ok, gamma_error = levels.add(math.log(amp), _Tail(tail, t.rho, t.top, t.harmonics))
+        if not auto or ok or h >= MAX_HARMONICS:
+            if not auto:
+                gamma_error = tail
+            break
+        h = _next_harmonics(h, meas["tail"].harmonics_for(rtol * log_slope))
+        start_w, start_amp = w, amp
+    drive = Drive(amp, omega)
+    # the onset orbit keeps its samples: a neighbouring frequency continues from them
+    orbit = _make_orbit(column, drive, sol, meas, msg, rtol, stability, wall0, True)
+    converged = bool(orbit.converged and gamma_error <= rtol and orbit.stable is not False
+                     and orbit.contacts_hold)
+    message = orbit.message
+    if gamma_error > rtol and message.startswith("converged"):
+        message = (f"Gamma_c error estimate {gamma_error:.2g} > rtol {rtol:g} at H = "
+                   f"{orbit.harmonics}")
+    if not orbit.contacts_hold:
+        rel = orbit.forces / column.static_loads[None, :]
+        k = int(np.argmin(rel.min(axis=0)))
+        message += (f"; contact {k} (bead {k} on bead {k + 1}) unloads before the top one "
+                    f"(min force {rel[:, k].min():.3g} of its static value): the orbit is "
+                    "not the physical state there, and this is not the physical onset")
+    return OnsetOrbit(gamma=drive.froude(g), amplitude=amp, orbit=orbit,
+                      iterations=iterations, factorizations=factorizations,
+                      converged=converged, message=message, error_bound=gamma_error,
+                      log_slope=log_slope, wall_time=time.perf_counter() - wall0)
+
+
+def _failed_onset(column, omega, why, iterations, factorizations, wall0) -> OnsetOrbit:
+    nan = math.nan
+    orbit = _make_orbit(column, Drive(0.0, omega), None, None, why, 1.0, False, wall0, False)
+    return OnsetOrbit(gamma=nan, amplitude=nan, orbit=orbit, iterations=iterations,
+                      factorizations=factorizations, converged=False, message=why,
+                      wall_time=time.perf_counter() - wall0, error_bound=math.inf)
+
+
+# --------------------------------------------------------------------------- branches
+@dataclass(frozen=True)
+class OrbitBranch:
+    """A branch of periodic orbits traced by pseudo-arclength continuation.
+
+    Attributes
+    ----------
+    parameter : str
+        "amplitude" (w0 fixed, A0 varies) or "omega" (Gamma fixed, w0 varies).
+    column : Column
+    omega : ndarray
+        Drive frequency of each point, rad/s.
+    gamma : ndarray
+        Froude number of each point.
+    margin_force : ndarray
+        The orbit's top force margin at each point.
+    response : ndarray of complex
+        A_N / A0 of the fundamental.
+    truncation_error : ndarray
+        Tail estimate of the margins at each point (the harmonics are fixed on a branch).
+    folds : tuple of int
+        Indices after which the parameter turns back (a saddle-node fold: coexisting
+        orbits and hysteresis between the fold's two sides).
+    harmonics : int
+    message : str
+        Why the continuation stopped.
+    """
+
+    parameter: str
+    column: Column
+    omega: np.ndarray
+    gamma: np.ndarray
+    margin_force: np.ndarray
+    response: np.ndarray
+    truncation_error: np.ndarray
+    folds: tuple[int, ...]
+    harmonics: int
+    message: str
+
+    @property
+    def fold_values(self) -> list[float]:
+        """The parameter (Gamma or w0) at each fold."""
+        vals = self.gamma if self.parameter == "amplitude" else self.omega
+        return [float(0.5 * (vals[i] + vals[i + 1])) for i in self.folds]
+
+
+def _residual_at(column: Column, omega: float, amp: float, m: int, w: np.ndarray):
+    s = _Solver(column, omega, m)
+    if not s.state(w, amp) > 0:
+        return None
+    return s.res.copy()
+
+
+def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | None = None,
+                 start: float, stop: float, harmonics: int = 24, step: float = 0.02,
+                 max_points: int = 400, stop_at_onset: bool = True) -> OrbitBranch:
+    """Trace a branch of orbits in the drive amplitude (``omega`` given) or frequency
+    (``gamma`` given), from ``start`` to ``stop`` (Gamma or w0 in rad/s), by
+    pseudo-arclength continuation, and report its folds.
+
+    Unknowns (orbit W, p) with p = ln A0 or ln w0; each corrector step solves the bordered
+    system (collocation equations plus the arclength condition) by the bordering lemma on
+    one elimination of the Jacobian, so the branch is followed through folds, where the
+    orbit's Jacobian alone is singular and the parameter turns back. The step in arclength
+    (``step``, in units of ln p and of the relative orbit change) grows after easy steps
+    and halves after failed ones. ``stop_at_onset`` ends an amplitude branch once the top
+    force margin turns negative.
+    """
+    if (omega is None) == (gamma is None):
+        raise ValueError("give exactly one of omega= (continue in the amplitude) and "
+                         "gamma= (continue in the frequency)")
+    if not isinstance(column, Column):
+        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    start = check_positive("start", start)
+    stop = check_positive("stop", stop)
+    harmonics = _check_harmonics(harmonics)
+    if harmonics == "auto":
+        raise ValueError("orbit_branch needs a fixed number of harmonics, got 'auto'")
+    m = 2 * harmonics + 1
+    g = column.gravity
+    by_amp = omega is not None
+    if by_amp:
+        omega = check_positive("omega", omega, unit="rad/s")
+    else:
+        gamma = check_positive("gamma", gamma)
+    direction = 1.0 if stop > start else -1.0
+
+    def unpack(p: float) -> tuple[float, float]:
+        """(omega, amp) of the parameter value p."""
+        if by_amp:
+            return omega, math.exp(p) * g / omega**2
+        w = math.exp(p)
+        return w, gamma * g / w**2
+
+    solver_fixed = _Solver(column, omega, m) if by_amp else None
+
+    def solver_at(p: float) -> _Solver:
+        return solver_fixed if by_amp else _Solver(column, unpack(p)[0], m)
+
+    def solve_pair(s: _Solver, w: np.ndarray, p: float):
+        """(J^{-1} R, J^{-1} dR/dp) at (w, p), or None if a contact is open."""
+        wv, amp = unpack(p)
+        if not s.state(w, amp) > 0:
+            return None
+        if by_amp:  # dR/d ln A0 = A0 dR/dA0, analytic
+            rp = _amp_column(s) * amp
+        else:  # dR/d ln w0 at fixed Gamma, central differences
+            h = 1e-6
+            rpl = _residual_at(column, *unpack(p + h), m, w)
+            rmi = _residual_at(column, *unpack(p - h), m, w)
+            if rpl is None or rmi is None:
+                return None
+            rp = (rpl - rmi) / (2 * h)
+            s.state(w, amp)
+        s.rhs[0] = s.res
+        s.rhs[1] = rp
+        PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, s.rhs, s.x_store, s.y_store, False)
+        PK.back_substitute(s.x_store, s.y_store, s.sol)
+        return s.sol[0].copy(), s.sol[1].copy()
+
+    # the first orbit, by Newton (with continuation in amplitude from rest)
+    p0 = math.log(start)
+    w, _, _, why, _ = _continue(solver_at(p0), unpack(p0)[1], None)
+    if w is None:
+        raise ValueError(f"no orbit at the start of the branch: {why}")
+    scale = float(np.sqrt(np.mean(w * w))) or 1.0
+
+    def dot(u: np.ndarray, v: np.ndarray) -> float:  # W in units of the start's RMS
+        return float(np.sum(u * v)) / (scale * scale * u.size)
+
+    pair = solve_pair(solver_at(p0), w, p0)
+    t_w, t_p = -pair[1] * direction, direction  # J t_w + R_p t_p = 0
+    nrm = math.sqrt(dot(t_w, t_w) + t_p * t_p)
+    t_w, t_p = t_w / nrm, t_p / nrm
+    pts_p, pts_w = [p0], [w]
+    ds = step
+    folds: list[int] = []
+    message = f"max_points = {max_points} reached"
+    p_stop = math.log(stop)
+    while len(pts_p) < max_points:
+        p_prev, w_prev = pts_p[-1], pts_w[-1]
+        ok = False
+        for _ in range(8):  # predictor-corrector, halving ds on failure
+            p = p_prev + ds * t_p
+            w = np.ascontiguousarray(w_prev + ds * t_w)
+            for _it in range(10):
+                s = solver_at(p)
+                pair = solve_pair(s, w, p)
+                if pair is None:
+                    break
+                x1, x2 = pair
+                nres = dot(t_w, w - w_prev) + t_p * (p - p_prev) - ds
+                dp = (dot(t_w, x1) - nres) / (t_p - dot(t_w, x2))
+                dw = -x1 - x2 * dp
+                w = np.ascontiguousarray(w + dw)
+                p = p + dp
+                if max(math.sqrt(dot(dw, dw)), abs(dp)) < 1e-10:
+                    ok = solver_at(p).state(w, unpack(p)[1]) > 0
+                    break
+            if ok:
+                break
+            ds *= 0.5
+        if not ok:
+            message = "the corrector failed (a contact opens, or the step fell below 1/256)"
+            break
+        dw_sec = w - w_prev  # the new tangent from the secant: robust through folds
+        dp_sec = p - p_prev
+        nrm = math.sqrt(dot(dw_sec, dw_sec) + dp_sec * dp_sec)
+        new_tw, new_tp = dw_sec / nrm, dp_sec / nrm
+        if new_tp * t_p < 0:
+            folds.append(len(pts_p) - 1)
+        t_w, t_p = new_tw, new_tp
+        pts_p.append(p)
+        pts_w.append(w)
+        ds = min(ds * 1.3, 4 * step)
+        if stop_at_onset and by_amp:
+            s = solver_at(p)
+            s.state(w, unpack(p)[1])
+            if s.top_min()[0] < 0:
+                message = "the top force margin turned negative (onset)"
+                break
+        if (p - p_stop) * direction >= 0 and t_p * direction > 0:
+            message = f"reached {stop:g}"
+            break
+    om_arr, gam_arr, mf, resp, trunc = [], [], [], [], []
+    for p, w in zip(pts_p, pts_w, strict=True):
+        wv, amp = unpack(p)
+        s = _Solver(column, wv, m)
+        meas = _measure(_Solution(s, w, amp, 0, 0, "converged"))
+        om_arr.append(wv)
+        gam_arr.append(amp * wv**2 / g)
+        mf.append(meas["margin_force"])
+        resp.append(meas["response"])
+        trunc.append(meas["truncation_error"])
+    return OrbitBranch(parameter="amplitude" if by_amp else "omega", column=column,
+                       omega=np.array(om_arr), gamma=np.array(gam_arr),
+                       margin_force=np.array(mf), response=np.array(resp),
+                       truncation_error=np.array(trunc), folds=tuple(folds),
+                       harmonics=harmonics, message=message)
+
+
+def _amp_column(s: _Solver) -> np.ndarray:
+    """dR/dA0 (N, M): only bead 1's row, -G_0 cos(tau)."""
+    out = np.zeros((s.n, s.m))
+    out[0] = -(s.a[0] * s.cos_tau + s.b[0] * s.dcos)
+    return out
