@@ -2,7 +2,7 @@
 
 ``evaluate_agents`` plays every agent (a baseline by name, or a saved stable-baselines3
 model by path) for ``episodes`` episodes on each column of each column set, scores each
-episode with ``analysis.score`` against the column's simulated minimum of Gamma_c(w0) and
+episode with ``agents.score`` against the column's simulated minimum of Gamma_c(w0) and
 the theory's min R^{-1}, and aggregates per agent and column set. ``Evaluation.markdown``
 is the leaderboard; ``write_outputs`` writes it, the episodes (JSON) and the figure.
 
@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from agents.baselines import BASELINES, Agent, EpisodeRecord, make_baseline
-from analysis.score import (
+from agents.score import (
     EpisodeScore,
     MinimumGrid,
     SimulatedMinimum,

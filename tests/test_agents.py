@@ -195,8 +195,8 @@ TINY_ENV = {"model": "linear", "budget": 8, "omega_range": [60.0, 300.0]}
 
 @needs_sb3
 def test_tiny_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path, capsys):
-    from agents.cli import main
     from agents.sb3_agents import SB3Agent
+    from shakenv_cli.main import main
 
     hp = tmp_path / "ppo.yml"
     hp.write_text(TINY_PPO)
@@ -243,7 +243,7 @@ def test_tiny_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path, capsys):
 def test_evaluate_command_tiny(tmp_path, capsys):
     """``shakenv evaluate``: scripted, the paper's column, one episode, budget 6, model
     auto (near the threshold the simulator answers)."""
-    from agents.cli import main
+    from shakenv_cli.main import main
 
     rc = main(["evaluate", "--agent", "scripted", "--episodes", "1", "--columns", "paper",
                "--budget", "6", "--env-kwargs", '{"model": "auto", "omega_range": [60, 300]}',
@@ -262,7 +262,7 @@ def test_evaluate_command_tiny(tmp_path, capsys):
 
 
 def test_evaluate_rejects_unknown_agent(tmp_path, capsys):
-    from agents.cli import main
+    from shakenv_cli.main import main
 
     assert main(["evaluate", "--agent", str(tmp_path / "nope"), "--no-progress"]) == 2
     assert "neither a baseline" in capsys.readouterr().err

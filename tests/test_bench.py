@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 import re
 
-from analysis.bench import bench_critical, bench_sim
-from analysis.workprecision import write_report
+from tooling.bench import bench_critical, bench_sim
+from tooling.workprecision import write_report
 
 
 def _table_rows(report: str) -> list[list[str]]:

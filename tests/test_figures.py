@@ -8,9 +8,10 @@ import io
 import numpy as np
 import pytest
 
-from agents.cli import main
-from analysis import figures, report, theory
+from analysis import theory
 from shakenv.column import Column
+from shakenv_cli.main import main
+from tooling import figures, report
 
 
 def test_write_all_figures(tmp_path):

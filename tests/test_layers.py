@@ -1,4 +1,15 @@
-"""The layering rule: shakenv never imports analysis or agents (style.md)."""
+"""The layering rule (docs/architecture.md): imports point down the layers only.
+
+    shakenv_cli                  the command line: imports everything below
+      ^
+    agents        tooling        RL agents and scoring | benchmarks, figures, reports
+      ^              ^           (peers: neither imports the other)
+    analysis                     theory, critical search, sweeps, the inverse problem
+      ^
+    shakenv                      physics: column, drive, models (with their kernels), env
+
+Every import statement counts, lazy ones inside functions included.
+"""
 
 from __future__ import annotations
 
@@ -7,36 +18,52 @@ import pathlib
 import subprocess
 import sys
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+PACKAGES = ("shakenv", "analysis", "agents", "tooling", "shakenv_cli")
+#: what each package may import from the project
+ALLOWED = {
+    "shakenv": {"shakenv"},
+    "analysis": {"shakenv", "analysis"},
+    "agents": {"shakenv", "analysis", "agents"},
+    "tooling": {"shakenv", "analysis", "tooling"},
+    "shakenv_cli": set(PACKAGES),
+}
 
 
-def test_importing_shakenv_loads_no_upper_layer():
-    code = ("import sys, shakenv, shakenv.env, shakenv.vector_env; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('analysis', 'agents')))")
+def _imported_packages(path: pathlib.Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names & set(PACKAGES)
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_imports_point_down_the_layers(package):
+    files = list((ROOT / package).rglob("*.py"))
+    assert files, f"no sources under {package}/"
+    bad = {str(p.relative_to(ROOT)): sorted(_imported_packages(p) - ALLOWED[package])
+           for p in files if _imported_packages(p) - ALLOWED[package]}
+    assert not bad, bad
+
+
+def test_the_rule_can_fail(tmp_path):
+    # the checker itself: a file of the physics layer that imports an upper layer is caught
+    f = tmp_path / "x.py"
+    f.write_text("def f():\n    from analysis.theory import inverse_response\n")
+    assert _imported_packages(f) - ALLOWED["shakenv"] == {"analysis"}
+
+
+def test_importing_shakenv_loads_no_upper_layer_and_no_env_module():
+    code = ("import sys, shakenv, shakenv.models, shakenv.env; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            f"{PACKAGES[1:]!r}), 'shakenv.env.bead_column' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
-    assert out == "[]", out
-
-
-def test_no_shakenv_source_names_an_upper_layer():
-    # lazy imports inside functions count too: parse every import statement
-    for path in (ROOT / "shakenv").rglob("*.py"):
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module]
-            for name in names:
-                assert name.split(".")[0] not in ("analysis", "agents"), (path, name)
-
-
-def test_analysis_never_imports_agents():
-    for path in (ROOT / "analysis").rglob("*.py"):
-        tree = ast.parse(path.read_text(), filename=str(path))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.module:
-                assert node.module.split(".")[0] != "agents", (path, node.module)
-            if isinstance(node, ast.Import):
-                assert all(a.name.split(".")[0] != "agents" for a in node.names), path
+    # the env module itself is loaded only when an env is made (string entry points)
+    assert out == "[] False", out

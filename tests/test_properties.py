@@ -20,12 +20,12 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from agents.cli import main
 from analysis import theory
 from analysis.critical import critical_froude
 from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
 from shakenv.column import MAX_STATIC_OVERLAP, MIN_STATIC_OVERLAP
 from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv_cli.main import main
 
 SLOW = 10  # the slow variants' factor on max_examples
 FIELDS = ("n_beads", "length", "kappa", "beta", "gravity")

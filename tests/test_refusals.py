@@ -15,14 +15,15 @@ from contextlib import closing
 import numpy as np
 import pytest
 
-from agents.cli import main
 from analysis import theory
 from analysis.critical import critical_froude
-from analysis.report import theory_grid_table
-from analysis.sweep import StoreLockedError, SweepSpec, _store_lock, run_sweep
+from analysis.sweep import StoreLockedError, SweepSpec, run_sweep
+from analysis.sweep.store import _store_lock
 from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
 from shakenv.column import ParameterTypeError
 from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv_cli.main import main
+from tooling.report import theory_grid_table
 
 
 # ------------------------------------------------------------- 4. Column and Drive
@@ -372,7 +373,7 @@ def test_a_failing_job_leaves_no_bar_on_the_error_line(monkeypatch, capsys):
     monkeypatch.setenv("SHAKENV_PROGRESS", "1")
     bar = progress.progress_bar(total=10, desc="job")
     bar.update(3)
-    from agents.cli import _error_line
+    from shakenv_cli.main import _error_line
 
     _error_line("test", "boom")
     err = capsys.readouterr().err

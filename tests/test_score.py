@@ -1,4 +1,4 @@
-"""Scoring of agents' episodes (``analysis.score``).
+"""Scoring of agents' episodes (``agents.score``).
 
 Oracles: hand-made trial lists whose answers are known exactly (the ratios are single
 divisions, so they are compared with ``==``; trials-to-5 % is an index), numpy's own
@@ -16,8 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis.critical import critical_froude
-from analysis.score import (
+from agents.score import (
     EpisodeScore,
     MinimumGrid,
     aggregate_scores,
@@ -29,6 +28,7 @@ from analysis.score import (
     summarize,
     trials_to_within,
 )
+from analysis.critical import critical_froude
 from shakenv import Column
 
 # A synthetic episode: the known minimum is 0.30; 0.31 is the first separating trial

@@ -30,14 +30,13 @@ import pytest
 from analysis.sweep import (
     StoreLockedError,
     SweepSpec,
-    _store_lock,
-    add_cmd_sweep,
     load_results,
     point_id,
     run_sweep,
-    sweep_figures,
 )
-from analysis.sweep_figures import omega_max_from_sweep
+from analysis.sweep.store import _store_lock
+from shakenv_cli.commands.sweep import register as add_cmd_sweep
+from tooling.sweep_figures import omega_max_from_sweep, sweep_figures
 
 # fields of CriticalResult that a deterministic search reproduces exactly (not wall_time)
 EXACT = ["gamma", "amplitude", "bracket_lo", "bracket_hi", "n_simulations", "simulated_time",
@@ -355,9 +354,9 @@ def test_omega_max_from_a_continuum_sweep_matches_the_theory(tmp_path, pd):
 
 
 def test_without_dask_auto_runs_serially(tmp_path, monkeypatch):
-    import analysis.sweep as sweep
+    import analysis.sweep.executors as executors
 
-    monkeypatch.setattr(sweep, "_have_dask", lambda: False)
+    monkeypatch.setattr(executors, "_have_dask", lambda: False)
     spec = SweepSpec(omega=[100.0], n_beads=[5], model="nonlinear")
     assert run_sweep(spec, tmp_path / "s.sqlite", progress=False).executor == "serial"
     with pytest.raises(ImportError, match="needs dask.distributed"):

@@ -20,11 +20,11 @@ import time
 import numpy as np
 from tqdm.auto import tqdm
 
-from analysis.bench import machine_line
 from analysis.critical import critical_curve, critical_froude
 from shakenv import Column, Drive
 from shakenv.models.periodic.orbit import onset_orbit
 from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
+from tooling.bench import machine_line
 
 __all__ = ["bench_periodic"]
 

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from analysis.bench import machine_line
 from shakenv.env.bead_column import MODELS, BeadColumnEnv
 from shakenv.env.vector import BeadColumnVectorEnv
+from tooling.bench import machine_line
 
 __all__ = ["bench_env"]
 

@@ -6,7 +6,7 @@ non-interactive Agg canvas when saved). ``FIGURES`` maps a name to its function;
 ``write_figures`` writes ``<name>.png`` and ``<name>.pdf`` for each. To add a figure,
 write ``make_<name>`` and register it in ``FIGURES``.
 
-Simulation figure (``analysis.fig1``): ``fig1``, the paper's Fig. 1 (theory, discrete
+Simulation figure (``tooling.fig1``): ``fig1``, the paper's Fig. 1 (theory, discrete
 linear model, small-amplitude simulation and the simulated Gamma_c; ~10 s).
 
 Theory figures (from :mod:`analysis.theory`; paper's scene unless a column is given):
@@ -26,9 +26,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from analysis import theory
-from analysis.fig1 import make_fig1
 from analysis.progress import progress_bar
 from shakenv.column import Column
+from tooling.fig1 import make_fig1
 
 __all__ = ["FIGURES", "make_fig1", "make_fig2", "make_fig3", "make_fig4", "write_figures"]
 

@@ -23,17 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.bench import (
+from analysis.critical import critical_froude, linear_threshold
+from shakenv import Column, Drive, linear_response
+from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
+from tooling.bench import (
     SCIPY_METHODS,
     ScipyModel,
     machine_line,
     scipy_response,
     shakenv_response,
 )
-from analysis.critical import critical_froude, linear_threshold
-from shakenv import Column, Drive, linear_response
-from shakenv.models.continuum import inverse_response as continuum_inverse_response
-from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
 
 __all__ = ["WorkPoint", "work_precision", "scaling", "write_report"]
 

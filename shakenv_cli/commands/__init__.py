@@ -1,0 +1,1 @@
+"""One module per ``shakenv`` sub-command, each with ``register(subparsers)``."""
