@@ -129,6 +129,46 @@ def _block(a_k, b_k, dt_mat, out, sign):
         out[i, i] += sign * a_k[i]
 
 
+#: up to this block size the elimination uses its own in-place LU (no LAPACK call
+#: overhead: 3.8 against 6.2 us per block at M = 17, equal at M = 27 on this machine)
+SMALL_BLOCK = 21
+
+
+@njit(cache=True)
+def _lu_solve_inplace(a, b):
+    """Solve a x = b in place (b becomes x) by Gaussian elimination with partial pivoting;
+    a (M, M) is overwritten. For the small blocks of ``factor_solve``."""
+    m = a.shape[0]
+    r = b.shape[1]
+    for k in range(m):
+        p = k
+        mx = abs(a[k, k])
+        for i in range(k + 1, m):
+            if abs(a[i, k]) > mx:
+                mx = abs(a[i, k])
+                p = i
+        if p != k:
+            for c in range(m):
+                a[k, c], a[p, c] = a[p, c], a[k, c]
+            for c in range(r):
+                b[k, c], b[p, c] = b[p, c], b[k, c]
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, m):
+            f = a[i, k] * inv
+            if f != 0.0:
+                for c in range(k + 1, m):
+                    a[i, c] -= f * a[k, c]
+                for c in range(r):
+                    b[i, c] -= f * b[k, c]
+    for k in range(m - 1, -1, -1):
+        inv = 1.0 / a[k, k]
+        for c in range(r):
+            acc = b[k, c]
+            for j in range(k + 1, m):
+                acc -= a[k, j] * b[j, c]
+            b[k, c] = acc * inv
+
+
 @njit(cache=True)
 def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
     """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS.
@@ -190,7 +230,11 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
             sg, ld = np.linalg.slogdet(bmat)
             sign *= sg
             logdet += ld
-        sol = np.linalg.solve(bmat, rhs_blk)
+        if m <= SMALL_BLOCK:
+            _lu_solve_inplace(bmat, rhs_blk)
+            sol = rhs_blk
+        else:
+            sol = np.linalg.solve(bmat, rhs_blk)
         x_store[j] = sol[:, :m]
         for r in range(nr):
             y_store[r, j] = sol[:, m + r]
@@ -211,18 +255,28 @@ def back_substitute(x_store, y_store, out):
 def trig_coefficients(f):
     """Complex Fourier coefficients c_h, h = 0..H, of samples f (M = 2H + 1).
 
-    f(tau) = c_0 + 2 Re sum_{h>=1} c_h e^{i h tau}; c_h = (1/M) sum_m f_m e^{-i h tau_m}.
+    f(tau) = c_0 + 2 Re sum_{h>=1} c_h e^{i h tau}; c_h = (1/M) sum_m f_m e^{-i h tau_m}
+    (the phases from the M roots of unity, indexed by h m mod M: M cosines, not M H).
     """
     m = f.shape[0]
     hmax = (m - 1) // 2
+    cw = np.empty(m)
+    sw = np.empty(m)
+    for k in range(m):
+        ph = 2.0 * math.pi * k / m
+        cw[k] = math.cos(ph)
+        sw[k] = math.sin(ph)
     out = np.zeros(hmax + 1, dtype=np.complex128)
     for h in range(hmax + 1):
         re = 0.0
         im = 0.0
+        idx = 0
         for i in range(m):
-            ph = 2.0 * math.pi * h * i / m
-            re += f[i] * math.cos(ph)
-            im -= f[i] * math.sin(ph)
+            re += f[i] * cw[idx]
+            im -= f[i] * sw[idx]
+            idx += h
+            if idx >= m:
+                idx -= m
         out[h] = complex(re / m, im / m)
     return out
 
@@ -331,15 +385,24 @@ def resample(f, m_new, out):
     """Trigonometric interpolation of rows of f (R, M) onto M_new equispaced samples."""
     r, m = f.shape
     hmax = (m - 1) // 2
+    cw = np.empty(m_new)
+    sw = np.empty(m_new)
+    for k in range(m_new):
+        ph = 2.0 * math.pi * k / m_new
+        cw[k] = math.cos(ph)
+        sw[k] = math.sin(ph)
     for row in range(r):
         c = trig_coefficients(f[row])
         for i in range(m_new):
-            tau = 2.0 * math.pi * i / m_new
             v = c[0].real
+            idx = 0
             for h in range(1, hmax + 1):
                 if 2 * h >= m_new:  # keep only what the new grid resolves
                     break
-                v += 2.0 * (c[h].real * math.cos(h * tau) - c[h].imag * math.sin(h * tau))
+                idx += i
+                if idx >= m_new:
+                    idx -= m_new
+                v += 2.0 * (c[h].real * cw[idx] - c[h].imag * sw[idx])
             out[row, i] = v
 
 
