@@ -25,7 +25,7 @@ __all__ = ["SimResult", "simulate", "simulate_batch", "plan_simulation", "SimPla
 
 METHODS = ("auto", "verlet", "imex")
 CRITERIA = ("geometric", "force")
-STARTS = ("linear", "rest")
+STARTS = ("linear", "rest", "periodic")
 _METHOD_CODE = {"verlet": 0, "imex": 1}
 _CRITERION_CODE = {"geometric": 0, "force": 1}
 
@@ -363,6 +363,8 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
             strain = float(np.max(strain_k))
         else:  # at an undamped resonance, or far beyond the linear regime
             start_used = "rest"
+    elif start == "periodic" and amp > 0:
+        start_used, w0, v0, strain = _orbit_start(column, drive)
     # Contacts stiffen like (1 + strain)^{1/2}; hard landings at large Gamma more so.
     gamma = drive.froude(column.gravity)
     stiffen = math.sqrt(1.0 + min(strain, 20.0)) * (1.0 + 0.5 * min(max(gamma - 1.0, 0.0), 10.0))
@@ -475,6 +477,43 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                    decay_q=q, baseline=baseline, margin_tol=margin_tol, capped=capped,
                    claim_transient=(ramp_periods + max(2 * periods, math.ceil(2 * mode1)))
                    * period * (1.0 - 1e-9))
+
+
+#: truncation tolerance of the orbit a "periodic" start is taken from: the run corrects
+#: what remains, so the start needs the steady state only to about the judged tolerance
+ORBIT_START_RTOL = 1e-4
+
+
+def _orbit_start(column: Column, drive: Drive):
+    """(start used, w0, v0, max strain) from the periodic orbit of this drive.
+
+    The orbit (``shakenv.models.periodic``, all contacts closed, unclamped) is the steady
+    state below the force criterion's onset, and close to it a little above: starting on
+    it leaves almost no transient. Where the periodic model cannot answer (drive frequency
+    below its range, no closed-contact orbit) the start falls back to the linear steady
+    state, and ``SimResult.start`` says which start ran.
+    """
+    from shakenv.models.periodic.orbit import lowest_supported_omega, periodic_orbit
+
+    n = column.n_beads
+    if drive.omega >= lowest_supported_omega(column):
+        try:
+            orbit = periodic_orbit(column, drive, rtol=ORBIT_START_RTOL, stability=False,
+                                   samples=True)
+        except ValueError:
+            orbit = None
+        if orbit is not None and orbit.found:
+            w0 = np.ascontiguousarray(orbit.w[0])
+            v0 = np.ascontiguousarray(orbit.v[0])
+            strain = float(np.max(np.abs(orbit.w[:, :-1] - orbit.w[:, 1:])
+                                  / column.static_compressions[None, :]))
+            return "periodic", w0, v0, strain
+    with np.errstate(all="ignore"):
+        wr = drive.amplitude * linear_response(column, drive.omega, full=True)
+    if np.all(np.isfinite(wr)):
+        strain = float(np.max(np.abs(wr[:-1] - wr[1:]) / column.static_compressions))
+        return "linear", wr.real.copy(), (-drive.omega * wr.imag).copy(), strain
+    return "rest", np.zeros(n + 1), np.zeros(n + 1), 0.0
 
 
 def _kernel_args(column: Column):
@@ -657,10 +696,13 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
     criterion : {"geometric", "force"}
         Separation by the opening of the top overlap (the paper's simulation) or by the
         unclamped top force reaching 0 (the theory's criterion).
-    start : {"linear", "rest"}
-        Start on the discrete linear steady state (short transient) or from the static
-        column with the drive ramped smoothly over ``RAMP_PERIODS`` periods (the paper's).
-        "linear" falls back to "rest" at an undamped resonance; ``SimResult.start`` says.
+    start : {"linear", "rest", "periodic"}
+        Start on the discrete linear steady state (short transient), from the static
+        column with the drive ramped smoothly over ``RAMP_PERIODS`` periods (the paper's),
+        or on the periodic orbit of this drive (``shakenv.periodic_orbit``: the steady
+        state itself below the force onset; an orbit solve of a few ms on the paper's
+        column). "linear" falls back to "rest" at an undamped resonance, "periodic" to
+        "linear" where the periodic model has no orbit; ``SimResult.start`` says.
     record : int, optional
         Record w, v and the excess energy this many times per period (None: no record).
     transient : float, optional
