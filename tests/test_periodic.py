@@ -124,9 +124,9 @@ def test_truncation_error_falls_spectrally_and_the_estimate_covers_it():
         ests.append(r.error_bound)
     slope = np.polyfit(hs, np.log(errs), 1)[0]
     assert slope < -0.25  # geometric decay: at least a factor e per 4 harmonics
-    # the tail estimate (without the calibration on coarser levels) stays within a
-    # factor 3 of the actual error here (tabulated against refined references in
-    # shakenv/periodic.py: up to ~25x below it at weak damping, hence the levels)
+    # the tail estimate of a single level (fixed H: no calibration on coarser levels)
+    # stays within a factor 3 of the actual error on this well-damped scene (at weak
+    # damping it can fall several times below it: SINGLE_LEVEL_SAFETY and the levels)
     assert all(e <= 3 * est for e, est in zip(errs, ests, strict=True))
 
 
@@ -195,6 +195,20 @@ def test_a_lower_contact_that_unloads_first_is_not_an_onset():
     # auto then answers with the time-domain model
     res = critical_froude(col, 300.0, criterion="force", rtol=1e-3)
     assert res.model == "timedomain" and res.converged
+
+
+def test_an_orbit_with_a_pulling_lower_contact_decides_nothing():
+    # found in review: two beads at 300 rad/s just above the periodic "onset" (where the
+    # bottom contact already pulls). The top margin is negative there, but the physical
+    # column clamps the bottom contact; the time-domain model says it holds.
+    from shakenv.models import get_model
+
+    col = Column(n_beads=2, beta=127.0)
+    drive = Drive.from_froude(1.01 * 5.6568, 300.0)
+    per = get_model("periodic", stability=False).evaluate(col, drive)
+    assert per.detail.min_lower_contact_force < 0 and not per.converged
+    ans = get_model("auto").evaluate(col, drive)
+    assert ans.model == "timedomain"
 
 
 def test_continuation_in_omega_reproduces_independent_onsets():

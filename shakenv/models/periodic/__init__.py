@@ -16,6 +16,7 @@ from shakenv.drive import Drive
 from shakenv.models.base import Answer, Model, Threshold, check_criterion
 from shakenv.models.linear import linear_response
 from shakenv.models.periodic.orbit import (
+    HOLD_TOLERANCE,
     MAX_WORKSPACE,
     default_harmonics,
     lowest_supported_omega,
@@ -135,13 +136,22 @@ class PeriodicModel(Model):
                           message=f"no closed-contact orbit at this drive ({why}) "
                                   f"and no onset found ({onset.message})")
         ratio = gamma / onset.gamma
-        decided = ratio > 1.0 + 10.0 * max(onset.error_bound, CERTIFY_RTOL)
         margin = -onset.log_slope * math.log(ratio)
+        if ratio <= 1.0:
+            # below the onset the orbit should exist: its solve failed, so nothing is decided
+            return Answer(model=self.name, criterion=criterion, separated=False,
+                          margin=float(margin), response=None, error_bound=math.inf,
+                          converged=False, wall_time=wall, cost=float(onset.factorizations),
+                          detail=onset, margin_kind="extrapolated",
+                          message=f"the orbit solve failed at Gamma = {gamma:.4g}, below the "
+                                  f"onset Gamma_c = {onset.gamma:.5g} ({ratio:.3g} x): not "
+                                  "decided")
+        decided = ratio > 1.0 + 10.0 * max(onset.error_bound, CERTIFY_RTOL)
         msg = (f"no closed-contact orbit at this drive; Gamma = {gamma:.4g} is {ratio:.3g} x "
                f"the onset Gamma_c = {onset.gamma:.5g}: separated; margin continued from "
                f"the onset, -|dm/dln A0| ln(Gamma / Gamma_c)") if decided else (
-            f"no closed-contact orbit at this drive, within the onset's error of "
-            f"Gamma_c = {onset.gamma:.5g}: not decided")
+            f"no closed-contact orbit at this drive, {ratio:.4g} x Gamma_c = "
+            f"{onset.gamma:.5g}, within ten times the onset's error: not decided")
         return Answer(model=self.name, criterion=criterion, separated=True,
                       margin=float(margin), response=None, error_bound=math.inf,
                       converged=bool(decided), message=msg, wall_time=wall,
@@ -151,11 +161,13 @@ class PeriodicModel(Model):
     def _answer(self, orbit, criterion: str, t0: float) -> Answer:
         ok = orbit.converged and orbit.stable is not False
         msg = orbit.message
-        lower_contact = (not orbit.contacts_hold) and orbit.margin_force >= 0
-        if lower_contact:
+        if orbit.min_lower_contact_force < -HOLD_TOLERANCE:
+            # a contact below the top pulls on this orbit: the physical column clamps it,
+            # so the orbit is not its state, whatever the top margin says
             ok = False
-            msg += ("; a contact below the top unloads first: the orbit is not the "
-                    "physical state and the top verdict is not decided")
+            msg += ("; a contact below the top unloads (min force "
+                    f"{orbit.min_lower_contact_force:.3g} of its static value): the orbit is "
+                    "not the physical state and the top verdict is not decided")
         return Answer(model=self.name, criterion=criterion,
                       separated=bool(orbit.margin_force < 0.0), margin=orbit.margin_force,
                       response=orbit.response, error_bound=orbit.truncation_error,

@@ -170,7 +170,7 @@ def _lu_solve_inplace(a, b):
 
 
 @njit(cache=True)
-def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
+def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store):
     """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS.
 
     Parameters
@@ -183,12 +183,6 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
         R right-hand sides.
     x_store : (N, M, M), y_store : (R, N, M)
         Workspace/outputs: p_j = X_j p_{j-1} + y_j (p_0 = 0).
-    want_det : bool
-        Also return the sign and log|det| of the Jacobian (one more LU per bead).
-
-    Returns
-    -------
-    (sign, logabsdet) of det J (1.0, 0.0 unless want_det).
     """
     n, m = a.shape
     nr = rhs.shape[0]
@@ -196,8 +190,6 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
     rhs_blk = np.empty((m, m + nr))
     tmp = np.empty((m, m))
     gy = np.empty(m)
-    sign = 1.0
-    logdet = 0.0
     for j in range(n - 1, -1, -1):
         # B_j = L + G_{j-1} + G_j - G_j X_{j+1}   (bead j+1 in 1-based numbering)
         bmat[:, :] = l_mat
@@ -226,10 +218,6 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
             else:
                 for i in range(m):
                     rhs_blk[i, m + r] = rhs[r, j, i]
-        if want_det:
-            sg, ld = np.linalg.slogdet(bmat)
-            sign *= sg
-            logdet += ld
         if m <= SMALL_BLOCK:
             _lu_solve_inplace(bmat, rhs_blk)
             sol = rhs_blk
@@ -238,7 +226,6 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store, want_det):
         x_store[j] = sol[:, :m]
         for r in range(nr):
             y_store[r, j] = sol[:, m + r]
-    return sign, logdet
 
 
 @njit(cache=True)
@@ -493,59 +480,14 @@ def propagate_tangent(a_s1, b_s1, a_s2, b_s2, h, p, v):
         _stage(n, gh, a_s2[s], b_s2[s], zp, zv, p, v, diag_c, off_c, rhs, tmp)
 
 
-# --------------------------------------------------------------------------- Krylov
-@njit(cache=True)
-def factor_store(a, b, dt_mat, l_mat, x_store, binv_store):
-    """The block elimination of ``factor_solve``, keeping B_j^{-1} for later solves.
-
-    After it, ``apply_inverse`` solves J p = r for any r in O(N M²).
-    """
-    n, m = a.shape
-    bmat = np.empty((m, m))
-    gmat = np.empty((m, m))
-    tmp = np.empty((m, m))
-    for j in range(n - 1, -1, -1):
-        bmat[:, :] = l_mat
-        _block(a[j], b[j], dt_mat, bmat, 1.0)
-        if j + 1 < n:
-            _block(a[j + 1], b[j + 1], dt_mat, bmat, 1.0)
-            xn = x_store[j + 1]
-            tmp[:, :] = dt_mat @ xn
-            for i in range(m):
-                ai = a[j + 1, i]
-                bi = b[j + 1, i]
-                for c in range(m):
-                    bmat[i, c] -= ai * xn[i, c] + bi * tmp[i, c]
-        binv = np.linalg.inv(bmat)
-        binv_store[j] = binv
-        for i in range(m):
-            for c in range(m):
-                gmat[i, c] = b[j, i] * dt_mat[i, c]
-            gmat[i, i] += a[j, i]
-        x_store[j] = binv @ gmat
-
-
-@njit(cache=True)
-def apply_inverse(a, b, dt_mat, x_store, binv_store, r, out):
-    """p = J^{-1} r with a stored elimination (``factor_store``); r, out are (N, M)."""
-    n, m = a.shape
-    y = np.empty((n, m))
-    rhs = np.empty(m)
-    for j in range(n - 1, -1, -1):
-        rhs[:] = r[j]
-        if j + 1 < n:
-            gy = dt_mat @ y[j + 1]
-            for i in range(m):
-                rhs[i] += a[j + 1, i] * y[j + 1, i] + b[j + 1, i] * gy[i]
-        y[j] = binv_store[j] @ rhs
-    out[0] = y[0]
-    for j in range(1, n):
-        out[j] = x_store[j] @ out[j - 1] + y[j]
-
-
+# --------------------------------------------------------------------------- checks
 @njit(cache=True)
 def jvp(p, a, b, dt_mat, l_mat, out):
-    """out = J p: the Jacobian of the collocation residual applied to p (N, M)."""
+    """out = J p: the Jacobian of the collocation residual applied to p (N, M).
+
+    Matrix-free, from the same coefficients a, b as ``factor_solve``: the tests check the
+    elimination against it, and it against finite differences of the residual.
+    """
     n, m = p.shape
     q = np.empty((n, m))
     for i in range(m):
@@ -562,168 +504,6 @@ def jvp(p, a, b, dt_mat, l_mat, out):
             if k >= 1:
                 out[k - 1, i] += df
 
-
-@njit(cache=True)
-def _complex_chain_solve(diag, off, rhs, out):
-    """Tridiagonal complex solve (symmetric off-diagonal), Thomas without pivoting; a pivot
-    that vanishes is nudged (this serves a preconditioner, which GMRES corrects)."""
-    n = diag.shape[0]
-    cp = np.empty(n, dtype=np.complex128)
-    dp = np.empty(n, dtype=np.complex128)
-    beta = diag[0]
-    if abs(beta) < 1e-300:
-        beta = 1e-300
-    cp[0] = off[0] / beta if n > 1 else 0.0
-    dp[0] = rhs[0] / beta
-    for j in range(1, n):
-        beta = diag[j] - off[j - 1] * cp[j - 1]
-        if abs(beta) < 1e-300:
-            beta = 1e-300
-        if j < n - 1:
-            cp[j] = off[j] / beta
-        dp[j] = (rhs[j] - off[j - 1] * dp[j - 1]) / beta
-    out[n - 1] = dp[n - 1]
-    for j in range(n - 2, -1, -1):
-        out[j] = dp[j] - cp[j] * out[j + 1]
-
-
-@njit(cache=True)
-def two_level_precondition(r, omega, cos_f, sin_f, cos_c, sin_c, a_c, b_c, dt_c, x_c,
-                           binv_c, abar, bbar, out):
-    """Approximate J^{-1} r on the fine grid (M_f samples) from a coarse elimination.
-
-    r (N, M_f) is split into harmonics: h <= H_c are solved exactly on the coarse grid
-    (M_c = 2 H_c + 1 samples, the stored elimination x_c, binv_c of the coarse Jacobian),
-    h > H_c by the time-averaged Jacobian, which is diagonal in the harmonics: one complex
-    tridiagonal solve per harmonic (-(h w)² + chain of abar_k + i h w bbar_k).
-    cos_f, sin_f (H_f + 1, M_f) and cos_c, sin_c (H_c + 1, M_c) hold cos(h tau), sin(h tau).
-    """
-    n, mf = r.shape
-    hf = cos_f.shape[0] - 1
-    mc = cos_c.shape[1]
-    hc = cos_c.shape[0] - 1
-    # analysis on the fine grid: c_h = (1/M) sum x e^{-i h tau} -> (re, im)
-    re = (r @ cos_f.T) / mf
-    im = -(r @ sin_f.T) / mf
-    # low harmonics -> coarse samples -> coarse solve -> coarse harmonics
-    rc = np.empty((n, mc))
-    for j in range(n):
-        for i in range(mc):
-            v = re[j, 0]
-            for h in range(1, hc + 1):
-                v += 2.0 * (re[j, h] * cos_c[h, i] - im[j, h] * sin_c[h, i])
-            rc[j, i] = v
-    pc = np.empty((n, mc))
-    apply_inverse(a_c, b_c, dt_c, x_c, binv_c, rc, pc)
-    pre = (pc @ cos_c.T) / mc
-    pim = -(pc @ sin_c.T) / mc
-    ore = np.zeros((n, hf + 1))
-    oim = np.zeros((n, hf + 1))
-    for j in range(n):
-        for h in range(hc + 1):
-            ore[j, h] = pre[j, h]
-            oim[j, h] = pim[j, h]
-    # high harmonics: the averaged Jacobian, one complex tridiagonal per harmonic
-    diag = np.empty(n, dtype=np.complex128)
-    off = np.empty(max(n - 1, 1), dtype=np.complex128)
-    rhs = np.empty(n, dtype=np.complex128)
-    sol = np.empty(n, dtype=np.complex128)
-    for h in range(hc + 1, hf + 1):
-        wh = h * omega
-        for j in range(n):
-            g = abar[j] + 1j * wh * bbar[j]
-            diag[j] = -wh * wh + g
-            if j + 1 < n:
-                g2 = abar[j + 1] + 1j * wh * bbar[j + 1]
-                diag[j] += g2
-                off[j] = -g2
-            rhs[j] = complex(re[j, h], im[j, h])
-        _complex_chain_solve(diag, off, rhs, sol)
-        for j in range(n):
-            ore[j, h] = sol[j].real
-            oim[j, h] = sol[j].imag
-    # synthesis on the fine grid
-    out[:, :] = ore[:, 0:1] + 2.0 * (ore[:, 1:] @ cos_f[1:, :] - oim[:, 1:] @ sin_f[1:, :])
-
-
-@njit(cache=True)
-def gmres_two_level(rhs, a, b, dt_mat, l_mat, omega, cos_f, sin_f, cos_c, sin_c, a_c, b_c,
-                    dt_c, x_c, binv_c, abar, bbar, tol, restart, maxit, x_out):
-    """Right-preconditioned restarted GMRES for J x = rhs (N, M_f), the fine Jacobian
-    applied by ``jvp`` and preconditioned by ``two_level_precondition``.
-
-    Stops when ||rhs - J x|| <= tol ||rhs||. Returns the iterations taken, or -1 if
-    maxit was reached first.
-    """
-    n, m = rhs.shape
-    size = n * m
-    bnorm = np.sqrt(np.sum(rhs * rhs))
-    x_out[:, :] = 0.0
-    if bnorm == 0.0:
-        return 0
-    vbasis = np.zeros((restart + 1, size))
-    zbasis = np.zeros((restart, size))
-    hmat = np.zeros((restart + 1, restart))
-    cs = np.zeros(restart)
-    sn = np.zeros(restart)
-    gvec = np.zeros(restart + 1)
-    work = np.empty((n, m))
-    zwork = np.empty((n, m))
-    total = 0
-    resid = rhs.copy()
-    while total < maxit:
-        beta = np.sqrt(np.sum(resid * resid))
-        if beta <= tol * bnorm:
-            return total
-        vbasis[0] = resid.ravel() / beta
-        gvec[:] = 0.0
-        gvec[0] = beta
-        k_done = 0
-        for k in range(restart):
-            two_level_precondition(vbasis[k].reshape(n, m), omega, cos_f, sin_f, cos_c,
-                                   sin_c, a_c, b_c, dt_c, x_c, binv_c, abar, bbar, zwork)
-            zbasis[k] = zwork.ravel()
-            jvp(zwork, a, b, dt_mat, l_mat, work)
-            wv = work.ravel().copy()
-            for i in range(k + 1):  # modified Gram-Schmidt
-                hmat[i, k] = np.dot(wv, vbasis[i])
-                wv -= hmat[i, k] * vbasis[i]
-            hmat[k + 1, k] = np.sqrt(np.dot(wv, wv))
-            if hmat[k + 1, k] > 0.0:
-                vbasis[k + 1] = wv / hmat[k + 1, k]
-            for i in range(k):  # apply the earlier rotations
-                t = cs[i] * hmat[i, k] + sn[i] * hmat[i + 1, k]
-                hmat[i + 1, k] = -sn[i] * hmat[i, k] + cs[i] * hmat[i + 1, k]
-                hmat[i, k] = t
-            den = np.sqrt(hmat[k, k] ** 2 + hmat[k + 1, k] ** 2)
-            if den == 0.0:
-                cs[k], sn[k] = 1.0, 0.0
-            else:
-                cs[k], sn[k] = hmat[k, k] / den, hmat[k + 1, k] / den
-            hmat[k, k] = cs[k] * hmat[k, k] + sn[k] * hmat[k + 1, k]
-            hmat[k + 1, k] = 0.0
-            gvec[k + 1] = -sn[k] * gvec[k]
-            gvec[k] = cs[k] * gvec[k]
-            total += 1
-            k_done = k + 1
-            if abs(gvec[k + 1]) <= tol * bnorm or total >= maxit:
-                break
-        # solve the small triangular system and update x
-        y = np.zeros(k_done)
-        for i in range(k_done - 1, -1, -1):
-            s = gvec[i]
-            for c in range(i + 1, k_done):
-                s -= hmat[i, c] * y[c]
-            y[i] = s / hmat[i, i] if hmat[i, i] != 0.0 else 0.0
-        upd = np.zeros(size)
-        for i in range(k_done):
-            upd += y[i] * zbasis[i]
-        x_out += upd.reshape(n, m)
-        jvp(x_out, a, b, dt_mat, l_mat, work)
-        resid = rhs - work
-        if np.sqrt(np.sum(resid * resid)) <= tol * bnorm:
-            return total
-    return -1
 
 
 @njit(cache=True)

@@ -54,7 +54,6 @@ HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
 
 # --------------------------------------------------------------------------- helpers
 @lru_cache(maxsize=512)
-@lru_cache(maxsize=512)
 def _lowest_frequency(column: Column) -> float:
     """Lowest eigenfrequency w_1 (rad/s) of the linearised discrete column."""
     s = column.linear_stiffnesses
@@ -151,9 +150,6 @@ class _Solver:
         self.sol = np.empty((2, n, m))
         self.weights = np.empty(m)
         self.factorizations = 0
-        self.krylov_iterations = 0
-        self.pre: _TwoLevel | None = None
-        self.last: tuple[np.ndarray, float] | None = None
 
     def state(self, w: np.ndarray, amp: float) -> float:
         """Forces and residual at (w, amp); returns min(1 + e), the orbit exists if > 0."""
@@ -161,37 +157,21 @@ class _Solver:
                               self.dt_mat, self.delta, self.ddelta, self.force, self.a, self.b)
         if lo > 0.0:
             PK.residual(w, self.force, self.l_mat, self.res)
-        self.last = (w, amp)
         return lo
 
     def rnorm(self) -> float:
         """RMS residual in units of g."""
         return float(np.sqrt(np.mean(self.res * self.res))) / self.column.gravity
 
-    def solve2(self, want_det: bool = False) -> float:
-        """J^{-1} [R, dR/dA0] at the current state into self.sol[0], self.sol[1].
-
-        With a two-level preconditioner (``use_coarse``): GMRES on the exact Jacobian,
-        falling back to the direct elimination if it does not converge.
-        """
+    def solve2(self) -> None:
+        """J^{-1} [R, dR/dA0] at the current state into self.sol[0], self.sol[1]."""
         self.rhs[0] = self.res
         self.rhs[1] = 0.0
         self.rhs[1, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)  # -G_0 cos
-        if self.pre is not None and not want_det:
-            if self.pre.solve(self):
-                return 1.0
-            self.pre = None  # GMRES failed: direct from here on
-        sign, _ = PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs,
-                                  self.x_store, self.y_store, want_det)
+        PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs, self.x_store,
+                        self.y_store)
         PK.back_substitute(self.x_store, self.y_store, self.sol)
         self.factorizations += 1
-        return sign
-
-    def use_coarse(self, w: np.ndarray, amp: float, m_coarse: int) -> None:
-        """Solve the linear systems by GMRES, preconditioned with the exact elimination on
-        the coarse grid M_coarse (built at (w, amp) resampled) plus the time-averaged
-        Jacobian for the harmonics above it (``PK.two_level_precondition``)."""
-        self.pre = _TwoLevel(self, w, amp, m_coarse)
 
     def strain_step(self, dw: np.ndarray, d_amp: float = 0.0) -> float:
         """max |d delta_k| / Xi_k of a step dw (and a table amplitude step d_amp)."""
@@ -256,65 +236,6 @@ class _Solver:
             w = w_try
             r0 = r1
         return None, maxit, f"no convergence in {maxit} Newton iterations", None
-
-
-#: GMRES (two-level preconditioner) instead of the direct elimination on grids this fine
-KRYLOV_MIN_SAMPLES = 29
-KRYLOV_TOL = 1e-10  # relative residual of each linear solve (keeps Newton quadratic)
-KRYLOV_MAXIT = 60
-KRYLOV_REFRESH = 12  # rebuild the coarse elimination when a solve needs more iterations
-
-
-def _trig_tables(m: int) -> tuple[np.ndarray, np.ndarray]:
-    h = (m - 1) // 2
-    tau = 2.0 * math.pi * np.arange(m) / m
-    ph = np.outer(np.arange(h + 1), tau)
-    return np.ascontiguousarray(np.cos(ph)), np.ascontiguousarray(np.sin(ph))
-
-
-class _TwoLevel:
-    """The coarse elimination and tables of the two-level preconditioner (internal)."""
-
-    def __init__(self, fine: _Solver, w: np.ndarray, amp: float, m_coarse: int):
-        self.m_c = m_coarse
-        self.coarse = _Solver(fine.column, fine.omega, m_coarse)
-        self.cos_f, self.sin_f = _trig_tables(fine.m)
-        self.cos_c, self.sin_c = _trig_tables(m_coarse)
-        self.binv = np.empty_like(self.coarse.x_store)
-        self.x = np.empty_like(self.coarse.x_store)
-        self.rebuilds = 0
-        self.build(w, amp)
-
-    def build(self, w: np.ndarray, amp: float) -> None:
-        c = self.coarse
-        wc = _resample(w, self.m_c)
-        if not c.state(wc, amp) > 0:
-            raise ValueError("coarse state with an open contact")
-        PK.factor_store(c.a, c.b, c.dt_mat, c.l_mat, self.x, self.binv)
-        self.rebuilds += 1
-
-    def solve(self, fine: _Solver) -> bool:
-        """GMRES for both right-hand sides; False if either fails."""
-        abar = np.ascontiguousarray(fine.a.mean(axis=1))
-        bbar = np.ascontiguousarray(fine.b.mean(axis=1))
-        c = self.coarse
-        worst = 0
-        for r in range(2):
-            its = PK.gmres_two_level(
-                fine.rhs[r], fine.a, fine.b, fine.dt_mat, fine.l_mat, fine.omega,
-                self.cos_f, self.sin_f, self.cos_c, self.sin_c, c.a, c.b, c.dt_mat, self.x,
-                self.binv, abar, bbar, KRYLOV_TOL, 30, KRYLOV_MAXIT, fine.sol[r])
-            if its < 0:
-                return False
-            fine.krylov_iterations += its
-            worst = max(worst, its)
-        if worst > KRYLOV_REFRESH and fine.last is not None:
-            # the iterate has moved away from the coarse state: rebuild at the current one
-            try:
-                self.build(*fine.last)
-            except ValueError:
-                return True
-        return True
 
 
 def _linear_guess(column: Column, omega: float, amp: float, m: int) -> np.ndarray:
@@ -403,10 +324,9 @@ class PeriodicOrbit:
     message : str
     wall_time : float
         Seconds.
-    jacobian_sign : int
-        Sign of det of the collocation Jacobian when it was computed (0 if not): +1 on the
-        branch that continues the static column, until the first fold (a real Floquet
-        multiplier crossing +1) flips it.
+    min_lower_contact_force : float
+        The same over the contacts below the top one (inf for one bead): a negative value
+        means a lower contact pulls, and the orbit is not the physical state.
     t, w, v, forces : ndarray or None
         With ``samples=True``: times (M,) s; displacements and velocities (M, N+1) of the
         table and beads (m, m/s); unclamped contact forces per unit mass (M, N), m/s².
@@ -430,7 +350,7 @@ class PeriodicOrbit:
     converged: bool
     message: str
     wall_time: float
-    jacobian_sign: int = 0
+    min_lower_contact_force: float = math.inf
     t: np.ndarray | None = field(default=None, repr=False)
     w: np.ndarray | None = field(default=None, repr=False)
     v: np.ndarray | None = field(default=None, repr=False)
@@ -488,6 +408,7 @@ def _measure(sol: _Solution) -> dict:
     for k in np.nonzero(mins < 0.1)[0]:  # refine on the interpolant where it gets small
         mins[k] = PK.interpolant_min(np.ascontiguousarray(rel[k]))[0]
     mins[-1] = min(mins[-1], f_min)
+    lower = float(np.min(mins[:-1])) if mins.size > 1 else math.inf
     # the margins' error: the top force's tail, or 1.5 x a strain's ((1+e)^{3/2})
     est, rho, top = PK.worst_tail(np.ascontiguousarray(top_force),
                                   np.ascontiguousarray(s.delta / s.xi[:, None]), 1.5)
@@ -495,6 +416,7 @@ def _measure(sol: _Solution) -> dict:
     c1 = PK.trig_coefficients(np.ascontiguousarray(sol.w[-1]))[1]
     return {"margin_force": float(f_min), "margin_geometric": float(g_min),
             "tau_min": float(tau_min), "min_contact_force": float(np.min(mins)),
+            "min_lower_contact_force": lower,
             "tail": worst, "truncation_error": float(worst.estimate),
             "response": complex(2.0 * c1 / sol.amp), "residual": s.rnorm()}
 
@@ -506,9 +428,11 @@ def _resample(w: np.ndarray, m_new: int) -> np.ndarray:
 
 
 #: A first level of harmonics is trusted alone when its tail estimate is below rtol / this.
-#: (Against refined references over N = 10, 60, beta = 10..1000, w0 = 20..300 rad/s, the
-#: tail estimate underestimated the error by up to ~25x where weak damping gives bumpy
-#: spectra: see tests/test_periodic.py.)
+#: (Against onsets at 160 harmonics, N = 10 and 60, beta = 10..1000, w0 = 20..300 rad/s,
+#: the tail estimate at 8..64 harmonics was within ~2x of the error for beta >= 127 but
+#: several times below it at beta = 10, where the column's weakly damped resonances make
+#: the spectrum bumpy; and at w0 = 50 rad/s on the paper's column a resonance just above H
+#: hid from it entirely (docs/physics.md, the periodic-orbit model). Hence two levels.)
 SINGLE_LEVEL_SAFETY = 100.0
 
 
@@ -655,8 +579,8 @@ def _samples(sol: _Solution) -> dict:
 
 
 def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict | None,
-                msg: str, rtol: float, stability: bool, wall0: float, samples: bool,
-                jacobian_sign: int = 0) -> PeriodicOrbit:
+                msg: str, rtol: float, stability: bool, wall0: float,
+                samples: bool) -> PeriodicOrbit:
     if sol is None:
         nan = math.nan
         return PeriodicOrbit(
@@ -696,7 +620,7 @@ def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict 
         min_contact_force=meas["min_contact_force"],
         time_of_min_force=meas["tau_min"] / drive.omega, converged=converged,
         message=message, wall_time=time.perf_counter() - wall0,
-        jacobian_sign=jacobian_sign, **extra)
+        min_lower_contact_force=meas["min_lower_contact_force"], **extra)
 
 
 def periodic_orbit(column: Column, drive: Drive, *, rtol: float = 1e-6,
@@ -1170,7 +1094,12 @@ class OrbitBranch:
         Tail estimate of the margins at each point (the harmonics are fixed on a branch).
     folds : tuple of int
         Indices after which the parameter turns back (a saddle-node fold: coexisting
-        orbits and hysteresis between the fold's two sides).
+        orbits and hysteresis between the fold's two sides), where the orbits on both
+        sides are resolved (truncation error <= ``FOLD_TRUNCATION``) and hold (top margin
+        > 0): physical folds.
+    unresolved_folds : tuple of int
+        Turning points that miss those conditions (the harmonics too few there, or the
+        orbit already pulling): not claimed as folds.
     harmonics : int
     message : str
         Why the continuation stopped.
@@ -1186,12 +1115,18 @@ class OrbitBranch:
     folds: tuple[int, ...]
     harmonics: int
     message: str
+    unresolved_folds: tuple[int, ...] = ()
 
     @property
     def fold_values(self) -> list[float]:
         """The parameter (Gamma or w0) at each fold."""
         vals = self.gamma if self.parameter == "amplitude" else self.omega
         return [float(0.5 * (vals[i] + vals[i + 1])) for i in self.folds]
+
+
+#: a turning point of a branch counts as a fold only where the orbits' truncation error is
+#: at most this (a spurious turn of an under-resolved branch is not a fold)
+FOLD_TRUNCATION = 1e-4
 
 
 def _residual_at(column: Column, omega: float, amp: float, m: int, w: np.ndarray):
@@ -1264,7 +1199,7 @@ def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | N
             s.state(w, amp)
         s.rhs[0] = s.res
         s.rhs[1] = rp
-        PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, s.rhs, s.x_store, s.y_store, False)
+        PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, s.rhs, s.x_store, s.y_store)
         PK.back_substitute(s.x_store, s.y_store, s.sol)
         return s.sol[0].copy(), s.sol[1].copy()
 
@@ -1342,11 +1277,16 @@ def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | N
         mf.append(meas["margin_force"])
         resp.append(meas["response"])
         trunc.append(meas["truncation_error"])
+    good, bad = [], []
+    for i in folds:
+        ok = (max(trunc[i], trunc[i + 1]) <= FOLD_TRUNCATION
+              and min(mf[i], mf[i + 1]) > 0.0)
+        (good if ok else bad).append(i)
     return OrbitBranch(parameter="amplitude" if by_amp else "omega", column=column,
                        omega=np.array(om_arr), gamma=np.array(gam_arr),
                        margin_force=np.array(mf), response=np.array(resp),
-                       truncation_error=np.array(trunc), folds=tuple(folds),
-                       harmonics=harmonics, message=message)
+                       truncation_error=np.array(trunc), folds=tuple(good),
+                       harmonics=harmonics, message=message, unresolved_folds=tuple(bad))
 
 
 def _amp_column(s: _Solver) -> np.ndarray:
