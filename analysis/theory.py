@@ -1,4 +1,4 @@
-"""The paper's continuum theory of the shaken column (physics.md section 3).
+"""The paper's continuum theory of the shaken column (docs/physics.md §2).
 
 A column of height L, elastic constant kappa, dissipative constant beta under gravity g,
 driven at the bottom with e^{i w t}, has the inverse response (the ratio of the drive
@@ -605,7 +605,7 @@ def critical_amplitude_small_omega(column: Column, omega: ArrayLike) -> ArrayLik
     -----
     From A0 = g R^{-1} / w² with R^{-1} = 1 - (2/5) T w², T = (L^5 / (g kappa²))^{1/3}
     in s². The paper prints g / w² - (2/5) T, a typo: T is in s², not m, so the constant
-    must carry the factor g (physics.md section 3).
+    must carry the factor g (docs/physics.md §2).
     """
     w, scalar = _omega_array(omega)
     return _wrap(_g_over_w2(column, w) - 0.4 * column.gravity * column.time_scale, scalar)

@@ -1,7 +1,7 @@
 """The bead column: one frozen parameter object, everything else derived.
 
 All quantities are SI. Forces are per unit bead mass (m/s²): the bead density
-cancels from the equations of motion (physics.md section 1).
+cancels from the equations of motion (docs/physics.md §1).
 """
 
 from __future__ import annotations
@@ -251,7 +251,7 @@ class Column:
 
         Notes
         -----
-        kappa = 2 Y / (pi rho (1 - nu²)) (physics.md section 1; the paper's text misprints it).
+        kappa = 2 Y / (pi rho (1 - nu²)) (docs/physics.md §1; the paper's text misprints it).
         """
         y = check_positive("young_modulus", young_modulus, unit="Pa")
         nu = check_finite("poisson_ratio", poisson_ratio)
@@ -304,7 +304,9 @@ class Column:
 
     @property
     def time_scale(self) -> float:
-        """T = (L^5 / (g kappa²))^{1/3} in s²: R^{-1} = 1 - (2/5) T w² + ... (physics.md 3)."""
+        """T = (L^5 / (g kappa²))^{1/3} in s²: R^{-1} = 1 - (2/5) T w² + ...
+
+        (docs/physics.md §2)."""
         return (self.length**5 / (self.gravity * self.kappa**2)) ** (1.0 / 3.0)
 
     @property

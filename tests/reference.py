@@ -1,6 +1,6 @@
 """An independent, slow reference for the bead-column simulator (tests only).
 
-The equations of motion of physics.md section 1, written again from the document and not
+The equations of motion of docs/physics.md §1, written again from the document and not
 from ``shakenv.kernels`` (nothing here imports it), in plain numpy and integrated by
 ``scipy.integrate.solve_ivp`` with a stiff solver and a banded Jacobian pattern:
 

@@ -123,7 +123,7 @@ def test_static_compressions_carry_the_weight():
     loads = (col.n_beads - np.arange(col.n_beads)) * col.gravity
     np.testing.assert_allclose(col.hertz_constant * xi**1.5, loads, rtol=1e-13)
     np.testing.assert_allclose(col.static_loads, loads, rtol=0)
-    # Recomputed from the formula Xi_k = ((N - k) g / c)^{2/3}; physics.md quotes ~35 um at
+    # Recomputed from the formula Xi_k = ((N - k) g / c)^{2/3}; docs/physics.md quotes ~35 um at
     # the bottom and ~2.3 um at the top (2 digits, so 2%).
     assert xi[0] == pytest.approx((60 * 9.81 / col.hertz_constant) ** (2 / 3), rel=1e-14)
     assert xi[0] == pytest.approx(35e-6, rel=0.02)
@@ -155,6 +155,6 @@ def test_linear_coefficients():
                                rtol=1e-15)
     np.testing.assert_allclose(col.linear_dampings, col.damping_constant * np.sqrt(xi),
                                rtol=1e-15)
-    # physics.md section 6: sqrt(s_0) ~ 5e3 rad/s, d_0 ~ 7.5e4 1/s at N = 60 (2 digits).
+    # docs/physics.md §5: sqrt(s_0) ~ 5e3 rad/s, d_0 ~ 7.5e4 1/s at N = 60 (2 digits).
     assert math.sqrt(col.linear_stiffnesses[0]) == pytest.approx(5e3, rel=0.05)
     assert col.linear_dampings[0] == pytest.approx(7.5e4, rel=0.02)

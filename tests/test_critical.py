@@ -43,7 +43,7 @@ def test_bisect_and_brent_agree_within_rtol(criterion):
 def test_gamma_c_tends_to_one_at_low_frequency():
     omegas = [20.0, 10.0, 5.0, 2.0]
     gam = [critical_froude(PAPER, w, rtol=1e-3).gamma for w in omegas]
-    # Gamma_c(w) rises monotonically towards 1 as w falls (physics.md section 5)
+    # Gamma_c(w) rises monotonically towards 1 as w falls (docs/physics.md §4)
     assert all(np.diff(gam) > 0), gam
     deficit = 1.0 - np.array(gam)
     assert np.all(deficit > 0)

@@ -52,7 +52,7 @@ def test_slowest_decay_rate_is_the_quadratic_eigenvalue_problems(n_beads, beta):
 
 
 def test_slowest_decay_rate_numbers_of_physics_md():
-    """physics.md 6: ~22 1/s for mode 1 at beta = 127; at beta = 1000 the overdamped top
+    """docs/physics.md §5: ~22 1/s for mode 1 at beta = 127; at beta = 1000 the overdamped top
     mode is the slowest, ~42 1/s (mode 1's weak-damping formula would say ~175 1/s), and
     strongly overdamped modes tend to 3 kappa / (2 beta)."""
     paper = Column.paper()

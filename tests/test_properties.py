@@ -82,7 +82,7 @@ def _names_one(exc: BaseException, names) -> bool:
 
 
 def _check_column(col: Column) -> None:
-    """Physical checks of a built column (physics.md 1-2)."""
+    """Physical checks of a built column (docs/physics.md §1)."""
     xi = col.static_compressions
     assert xi.shape == (col.n_beads,) and np.all(np.isfinite(xi)) and np.all(xi > 0)
     assert np.all(np.diff(xi) < 0) or col.n_beads == 1

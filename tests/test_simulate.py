@@ -123,7 +123,7 @@ def test_small_amplitude_matches_linear_model(n_beads, beta, omega):
 def test_verlet_damping_limit_is_real():
     """stability_limits()["damping"] (1 / lambda_max, Gershgorin) is where explicit Verlet's
     damping kick turns unstable: below it a perturbation of the paper's column decays;
-    1.5x above it grows (physics.md 6: silently, without NaN). At 0.99x the limit the
+    1.5x above it grows (docs/physics.md §5: silently, without NaN). At 0.99x the limit the
     small-amplitude response still matches the linear model."""
     col = Column.paper(60)
     limit = stability_limits(col)["damping"]
@@ -435,7 +435,7 @@ def test_restitution_series_kernel(method, x):
     e_kernel, diag = _kernel_restitution(method, col, speed, 4000)
     assert diag[K.D_MIN_FORCE] >= 0.0  # the clamp was needed and worked
     e_series = ref.restitution_series(x)
-    # the series truncation is ~2e-6 at x = 0.01 (physics.md 8: ~3e-6), 4000 steps per
+    # the series truncation is ~2e-6 at x = 0.01 (docs/physics.md §5.5: ~3e-6), 4000 steps per
     # collision cost < 1e-7 (measured 5e-8): 1e-5 as the brief asks
     assert abs(e_kernel - e_series) <= 1e-5, (e_kernel, e_series)
     # stronger: the reference collision (rtol 1e-11, no gravity); measured <= 5e-8
@@ -444,7 +444,7 @@ def test_restitution_series_kernel(method, x):
 
 
 def test_restitution_reference_vs_series():
-    """The reference collision reproduces the series where it holds (physics.md 8)."""
+    """The reference collision reproduces the series where it holds (docs/physics.md §5.5)."""
     for x, tol in [(0.001, 1e-7), (0.01, 5e-6), (0.03, 5e-5)]:
         col = _restitution_column(x)
         e = ref.restitution_wall(col.hertz_constant, col.damping_constant, 1.0)
@@ -485,9 +485,9 @@ def test_gamma5_flying_column(omega, start):
     assert com.min() >= -g * (1 + 1e-9), com.min()
     assert top.min() < -0.99 * g  # the top bead really was in free fall at times
     # energy bounded: rigid co-motion with the table carries N (A0 w)²/2; the linear
-    # column amplifies the amplitude by at most 1 / min R^{-1} ~ 3.7 (physics.md 3), so
+    # column amplifies the amplitude by at most 1 / min R^{-1} ~ 3.7 (docs/physics.md §2), so
     # ~7 N (A0 w)², and a flight's potential energy equals its launch kinetic energy.
-    # An unstable integrator (10x amplitudes, physics.md 6) gives ~100x. Measured 0.97-3.4.
+    # An unstable integrator (10x amplitudes, docs/physics.md §5) gives ~100x. Measured 0.97-3.4.
     scale = col.n_beads * (drive.amplitude * omega) ** 2
     assert res.max_energy <= 10.0 * scale, res.max_energy / scale
     assert np.max(res.energy) <= 10.0 * scale
@@ -497,7 +497,7 @@ def test_gamma5_flying_column(omega, start):
 @pytest.mark.parametrize("gamma", [0.30, 0.32])  # just below / above the geometric onset
 def test_diagnostics_match_the_record(gamma):
     """Record every step and recompute margins, separation time and response from the
-    recorded states with the reference's own constants (physics.md 5, 6)."""
+    recorded states with the reference's own constants (docs/physics.md §4, 6)."""
     col = Column.paper(60)
     drive = Drive.from_froude(gamma, 120.0)
     spp = plan_simulation(col, drive).steps_per_period
@@ -728,7 +728,7 @@ def test_linear_response_small_omega(n_beads):
     rinv = 1.0 / abs(linear_response(col, w))
     # O(w^4) relative to the w² term is ~1e-4 here
     assert abs((1.0 - rinv) / (w * w * coef) - 1.0) <= 1e-3
-    # the continuum's T-coefficient (physics.md 3) is the large-N limit of the same sum
+    # the continuum's T-coefficient (docs/physics.md §2) is the large-N limit of the same sum
     # (~1/N convergence; measured 1.4e-2 at N = 60, 8.3e-4 at N = 1000)
     if n_beads == 1000:
         assert abs(coef / (0.4 * col.time_scale) - 1.0) <= 1e-2
@@ -773,7 +773,7 @@ def test_linear_converges_to_continuum():
             col = Column.paper(n)
             errs.append(abs(1.0 / abs(linear_response(col, w))
                             / theory.inverse_response(col, w) - 1.0))
-        # physics.md 4: ~0.5% at the first resonance and ~2% at 100, 150 rad/s for N = 60
+        # docs/physics.md §3: ~0.5% at the first resonance and ~2% at 100, 150 rad/s for N = 60
         # (measured 0.26%, 1.8%, 1.9%)
         assert errs[0] <= tol60, (w, errs)
         # ~1/N: doubling N halves the error (measured ratios 0.5-0.6); 0.7 allows slack
@@ -812,7 +812,7 @@ def test_force_criterion_fires_first():
     g_force = brentq(lambda g: margins(g)[0], 0.1, 1.0, xtol=1e-7)
     g_geom = brentq(lambda g: margins(g)[1], 0.1, 1.0, xtol=1e-7)
     # damping makes the top force vanish before the overlap does: lower threshold. The gap
-    # is ~1% (physics.md 5; measured 0.80% at 120 rad/s); 0.1%..5% says "a real effect of
+    # is ~1% (docs/physics.md §4; measured 0.80% at 120 rad/s); 0.1%..5% says "a real effect of
     # the damping term, not a different physics"
     assert g_force < g_geom
     assert 1e-3 <= g_geom / g_force - 1.0 <= 5e-2, (g_force, g_geom)
@@ -829,7 +829,7 @@ def test_force_criterion_fires_first():
     rg = simulate(col, drive, criterion="geometric")
     assert rf.separated and rg.separated
     assert rf.separation_time <= rg.separation_time
-    # the margin is continuous and monotone within 1e-4 of the threshold (physics.md 7)
+    # the margin is continuous and monotone within 1e-4 of the threshold (docs/physics.md §8)
     ms = [simulate(col, Drive.from_froude(g_geom * (1 + k * 2e-5), omega)).margin
           for k in range(-5, 6)]
     assert np.all(np.diff(ms) < 0), ms

@@ -109,7 +109,7 @@ def test_resonances_zero_the_elastic_response():
     # At the zeros R_el^{-1} = O(1) * |J_{-2/5}(x_k)| ~ 1e-15: 1e-10 leaves a wide margin.
     assert np.all(th.inverse_response_elastic(PAPER, w) < 1e-10)
     assert np.all(th.inverse_response(ELASTIC, w) < 1e-10)
-    # The numbers in physics.md (computed there): a cross-check, not the primary test.
+    # The numbers in docs/physics.md (computed there): a cross-check, not the primary test.
     assert w[0] == pytest.approx(121.5, abs=0.1)
     assert w[1] == pytest.approx(338.6, abs=0.1)
     # Between zeros the elastic response is positive.
@@ -161,7 +161,7 @@ def test_omega_max_is_the_first_crossing(beta):
 
 
 def test_omega_max_paper_values():
-    # Values quoted in physics.md (computed from these formulas) and read off the paper's
+    # Values quoted in docs/physics.md (computed from these formulas) and read off the paper's
     # Figs. 3 and 4; 1% is the precision with which they are quoted.
     assert th.omega_max(PAPER) == pytest.approx(216.0, rel=0.01)
     assert th.omega_max(PAPER.replace(beta=1000.0)) == pytest.approx(193.0, rel=0.01)
@@ -195,7 +195,7 @@ def test_omega_max_refuses_unresolvable_beta():
 # ----------------------------------------------------------------------------- minimum
 def test_response_minimum_paper_scene():
     m = th.response_minimum(PAPER)
-    # physics.md: "minimum R^{-1} ~ 0.267 near 120 rad/s" (quoted to 3 digits).
+    # docs/physics.md: "minimum R^{-1} ~ 0.267 near 120 rad/s" (quoted to 3 digits).
     assert m.value == pytest.approx(0.267, abs=0.001)
     assert m.omega == pytest.approx(120.0, abs=1.0)
     assert th.inverse_response(PAPER, m.omega) == pytest.approx(m.value, rel=1e-14)

@@ -1,4 +1,4 @@
-"""The discrete linear model of the column in the frequency domain (physics.md section 4).
+"""The discrete linear model of the column in the frequency domain (docs/physics.md §3).
 
 Linearised about the static state, contact k has per-mass stiffness s_k = (3/2) c Xi_k^{1/2}
 and damping d_k = d Xi_k^{1/2}. For a table motion e^{i w t} (W_0 = 1):
@@ -150,7 +150,7 @@ def modal_decay_rates(column: Column, omegas=None) -> np.ndarray:
     """Decay rate (1/s) of the slowest root of each damped linear mode.
 
     Linearised, the damping is stiffness-proportional, d_k / s_k = a = 2 beta / (3 kappa)
-    for every contact (physics.md 6), so the damped modes decouple: the mode of undamped
+    for every contact (docs/physics.md §5), so the damped modes decouple: the mode of undamped
     frequency w obeys x'' + a w² x' + w² x = 0, with roots -h +- sqrt(h² - w²), h = a w² / 2.
     Underdamped (h < w) it decays at h; overdamped at the slow root
     h - sqrt(h² - w²) = w² / (h + sqrt(h² - w²)) (written without cancellation), which

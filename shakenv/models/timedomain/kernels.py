@@ -9,7 +9,7 @@ State and units
 ---------------
 Beads j = 0..N; bead 0 is the table. ``w[j]`` is the displacement perturbation about the
 static column (m), ``v[j]`` its velocity (m/s). Contact k (k = 0..N-1) joins beads k and
-k+1; its overlap is ``xi_k = Xi_k + w[k] - w[k+1]`` (physics.md section 2: integrating the
+k+1; its overlap is ``xi_k = Xi_k + w[k] - w[k+1]`` (docs/physics.md §1: integrating the
 perturbation keeps the micrometre overlaps free of the 0.6 m absolute positions).
 
 With ``S_k = (N - k) g`` the static load of contact k and ``e = (w[k] - w[k+1]) / Xi_k``,

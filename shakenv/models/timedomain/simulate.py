@@ -39,7 +39,7 @@ MIN_STEPS_PER_PERIOD = 256
 MAX_STEPS_PER_PERIOD = 10**9
 #: Most judged periods (the per-period record holds (baseline + 1) x periods rows).
 MAX_JUDGED_PERIODS = 10_000
-# Transients (physics.md 6). The run integrates at least MIN_TRANSIENT_PERIODS (and at
+# Transients (docs/physics.md §5). The run integrates at least MIN_TRANSIENT_PERIODS (and at
 # least one judged window) before judging, then goes on period by period until the judged
 # margin has converged (``shakenv.kernels.window_error``), for up to MAX_TRANSIENT_EFOLDS
 # e-folds of the slowest linear transient (residual e^-20 ~ 2e-9) or
