@@ -176,6 +176,31 @@ def test_periodic_onset_matches_time_domain_force_onset(n, beta, omega):
     assert abs(p.gamma / t.gamma - 1) < 5e-4, (p.gamma, t.gamma)
 
 
+FULL_GRID = [(n, b, w) for n in (2, 10, 60, 300) for b in (10.0, 127.0, 1000.0)
+             for w in (10.0, 50.0, 100.0, 120.0, 180.0, 300.0)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n,beta,omega", FULL_GRID)
+def test_periodic_onset_matches_time_domain_on_the_full_grid(n, beta, omega):
+    """The issue's grid. Where the periodic model does not claim an onset (a lower contact
+    unloads first, harmonics not converged at weak damping, an unstable orbit) the test
+    checks that it says so and that auto's answer is the time domain's."""
+    col = Column(n_beads=n, beta=beta)
+    transient = 12.0 / _slowest_decay(col)
+    t = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-4,
+                        sim_options={"transient": transient, "max_bead_steps": 2e10})
+    p = critical_froude(col, omega, criterion="force", model="periodic", rtol=1e-6)
+    if not p.converged:
+        assert p.message, p
+        a = critical_froude(col, omega, criterion="force", rtol=1e-4,
+                            sim_options={"transient": transient, "max_bead_steps": 2e10})
+        assert a.model == "timedomain" and a.gamma == pytest.approx(t.gamma, rel=1e-12)
+        return
+    assert t.converged, t.message
+    assert abs(p.gamma / t.gamma - 1) < 5e-4, (p.gamma, t.gamma)
+
+
 def test_onset_orbit_has_zero_margin_and_bordered_newton_is_quadratic():
     on = onset_orbit(PAPER, 120.0, rtol=1e-8, stability=False)
     assert on.converged and abs(on.orbit.margin_force) < 1e-9

@@ -2,7 +2,9 @@
 
 R^{-1}_el (theory, beta = 0, dash-dotted), R^{-1}_sa (simulated response at A0 = 0.01 mm,
 circles), R^{-1}_theo (dissipative theory, beta = 127 m²/s, full line), Gamma_c(w0) (direct
-simulation with the paper's bisection, dashed) and the discrete linear model (N = 60).
+simulation with the paper's bisection, geometric criterion, dashed), the discrete linear
+model (N = 60), and Gamma_c(w0) of the periodic-orbit model (force criterion, continued in
+w0 over a dense grid, full line).
 """
 
 from __future__ import annotations
@@ -27,11 +29,16 @@ def fig1_data(n_points: int = 25, n_gamma: int = 48, progress: bool = False) -> 
     w_sa = np.linspace(10.0, OMEGA_RANGE[1], n_points)
     r_sa = np.array([simulate(col, Drive(1e-5, om)).inverse_response for om in w_sa])
     w_gc = np.linspace(10.0, OMEGA_RANGE[1], n_gamma)
-    crit = critical_curve(col, w_gc, search="bisect", progress=progress)
+    crit = critical_curve(col, w_gc, search="bisect", model="timedomain", progress=progress)
+    w_po = np.linspace(15.0, OMEGA_RANGE[1], 4 * n_gamma)
+    po = critical_curve(col, w_po, criterion="force", model="periodic", rtol=1e-5,
+                        progress=progress)
+    ok = np.array([c.converged for c in po])
     return {"omega": w, "elastic": inverse_response(elastic, w),
             "theory": inverse_response(col, w), "linear": linear_inverse_response(col, w),
             "omega_sa": w_sa, "simulated": r_sa, "omega_gc": w_gc,
-            "gamma_c": np.array([c.gamma for c in crit])}
+            "gamma_c": np.array([c.gamma for c in crit]),
+            "omega_po": w_po[ok], "gamma_po": np.array([c.gamma for c in po])[ok]}
 
 
 def make_fig1(column: Column | None = None, progress: bool = False, data: dict | None = None
@@ -50,6 +57,9 @@ def make_fig1(column: Column | None = None, progress: bool = False, data: dict |
             label=r"$R^{-1}_{sa}$ simulation, $A_0=0.01\,$mm")
     ax.plot(d["omega_gc"], d["gamma_c"], "--", color="C3", marker=".",
             label=r"$\Gamma_c$ simulation (bisection, geometric)")
+    if "omega_po" in d:
+        ax.plot(d["omega_po"], d["gamma_po"], "-", color="C4", lw=1.2,
+                label=r"$\Gamma_c$ periodic orbit (force)")
     ax.axhline(1.0, color="k", lw=0.5)
     ax.set_xlim(0, OMEGA_RANGE[1])
     ax.set_ylim(0, 1.6)

@@ -6,8 +6,10 @@ non-interactive Agg canvas when saved). ``FIGURES`` maps a name to its function;
 ``write_figures`` writes ``<name>.png`` and ``<name>.pdf`` for each. To add a figure,
 write ``make_<name>`` and register it in ``FIGURES``.
 
-Simulation figure (``tooling.fig1``): ``fig1``, the paper's Fig. 1 (theory, discrete
-linear model, small-amplitude simulation and the simulated Gamma_c; ~10 s).
+Model figures: ``fig1`` (``tooling.fig1``), the paper's Fig. 1 (theory, discrete linear
+model, small-amplitude simulation, the simulated Gamma_c and the periodic model's onset;
+~20 s); ``response`` (``tooling.response_figure``), the periodic orbits' response against
+w0 at fractions of the onset, folds marked (~1 min).
 
 Theory figures (from :mod:`analysis.theory`; paper's scene unless a column is given):
 
@@ -29,8 +31,10 @@ from analysis import theory
 from analysis.progress import progress_bar
 from shakenv.column import Column
 from tooling.fig1 import make_fig1
+from tooling.response_figure import make_response
 
-__all__ = ["FIGURES", "make_fig1", "make_fig2", "make_fig3", "make_fig4", "write_figures"]
+__all__ = ["FIGURES", "make_fig1", "make_fig2", "make_fig3", "make_fig4", "make_response",
+           "write_figures"]
 
 _FIGSIZE = (6.4, 4.8)
 _WIDE = (8.0, 4.8)  # room for a legend outside the axes
@@ -144,6 +148,7 @@ def make_fig4(column: Column | None = None, progress: bool = False) -> Figure:
 
 FIGURES: dict[str, Callable[..., Figure]] = {
     "fig1": make_fig1,
+    "response": make_response,
     "fig2": make_fig2,
     "fig3": make_fig3,
     "fig4": make_fig4,
