@@ -731,8 +731,11 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
         mat = np.column_stack([mono(col) for col in np.eye(dim)])
         return float(np.max(np.abs(np.linalg.eigvals(mat))))
     op = LinearOperator((dim, dim), matvec=mono, dtype=np.float64)
-    vals = eigs(op, k=4, which="LM", return_eigenvectors=False, tol=1e-6,
-                ncv=min(dim - 1, 20), v0=np.ones(dim))
+    # the two largest (a complex pair, or a real one): with the spectrum's wide gap (the
+    # decay rates grow like the modes' squared frequencies) ARPACK converges in ~12
+    # matvecs; tol 1e-4 resolves |mu| well inside FLOQUET_MARGIN
+    vals = eigs(op, k=2, which="LM", return_eigenvectors=False, tol=1e-4,
+                ncv=min(dim - 1, 10), v0=np.ones(dim))
     return float(np.max(np.abs(vals)))
 
 
