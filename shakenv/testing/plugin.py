@@ -1,0 +1,149 @@
+"""pytest plugin of shakenv: column fixtures and a marker for tests of the time-domain model.
+
+Fixtures
+--------
+==========================  ==================================================================
+``paper_column``            ``Column.paper()``: N = 60, L = 0.6 m, kappa = 2.8e4 m²/s²,
+                            beta = 127 m²/s (session scope)
+``small_column``            ``Column.paper(n_beads=10)``: the paper's material, 10 beads; a
+                            simulation takes milliseconds, an orbit onset ~10 ms (session)
+``column_distribution``     the ``ColumnDistribution`` that ``column_draw`` samples (default
+                            ``ColumnDistribution()``; override it in your conftest.py)
+``shakenv_seed``            the seed of the draws: ``--shakenv-seed N`` (or ``random``), else
+                            the ini value ``shakenv_seed``, else ``DEFAULT_SEED`` (0)
+``column_rng``              ``numpy.random.default_rng(shakenv_seed)``, fresh for each test
+``column_draw``             one column drawn from ``column_distribution`` with ``column_rng``:
+                            the same column in every test of a run, reproducible from the seed
+                            (it is recorded in the test's ``user_properties``)
+==========================  ==================================================================
+
+Marker
+------
+``@pytest.mark.timedomain``: the test runs the time-domain model (``shakenv.simulate`` or a
+critical search over it): seconds where the rest take milliseconds. Deselect with
+``-m "not timedomain"``. The marker is registered (so ``--strict-markers`` accepts it).
+
+Loading: on by default, and why
+-------------------------------
+The plugin is registered through the ``pytest11`` entry point named
+``shakenv.testing.plugin``, so pytest loads it in every run once shakenv is installed. That
+is the right default here because
+
+* it costs nothing where it is not used: this module imports only pytest; shakenv and
+  numpy are imported by the fixtures, when a test asks for one;
+* it takes nothing away: its fixture names are specific and a fixture of the same name in
+  a project's conftest.py overrides it; its option is ``--shakenv-*``;
+* the marker must exist whenever a test file uses it: a plugin that had to be named with
+  ``-p`` would make ``--strict-markers`` runs that forget the flag fail on collection;
+* it is how pytest users meet library plugins (hypothesis, pytest-benchmark).
+
+Opting out: ``pytest -p no:shakenv.testing.plugin`` (or ``PYTEST_DISABLE_PLUGIN_AUTOLOAD=1``,
+which turns off every entry-point plugin). Opting in explicitly: ``pytest -p
+shakenv.testing.plugin``, which works from a source checkout without the entry point (the
+package not installed, autoloading disabled) and is harmless where the entry point already
+loaded it: the entry point's name is the module's, so pytest sees one plugin, not two.
+"""
+
+from __future__ import annotations
+
+import secrets
+
+import pytest
+
+__all__ = ["DEFAULT_SEED", "MARKER", "resolve_seed"]
+
+#: The seed of ``column_draw`` when neither ``--shakenv-seed`` nor the ini value is given.
+DEFAULT_SEED = 0
+#: The marker's name and its description (``pytest --markers``).
+MARKER = ("timedomain", "the test runs shakenv's time-domain model (shakenv.simulate, "
+          "critical searches over it): seconds, not milliseconds; deselect with "
+          "-m 'not timedomain'")
+_SEED_KEY = pytest.StashKey[int]()
+
+
+def resolve_seed(value: str | int | None) -> int:
+    """The seed from an option value: an integer >= 0, "random" (a fresh one, reported in
+    the header so the run can be repeated) or None (``DEFAULT_SEED``)."""
+    if value is None or value == "":
+        return DEFAULT_SEED
+    if isinstance(value, str) and value.strip().lower() == "random":
+        return secrets.randbelow(2**32)
+    try:
+        seed = int(str(value).strip())
+    except ValueError:
+        raise pytest.UsageError(f"--shakenv-seed must be an integer >= 0 or 'random', got "
+                                f"{value!r}") from None
+    if seed < 0:
+        raise pytest.UsageError(f"--shakenv-seed must be an integer >= 0 or 'random', got "
+                                f"{seed}")
+    return seed
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("shakenv", "shakenv column fixtures")
+    group.addoption("--shakenv-seed", dest="shakenv_seed", default=None, metavar="SEED",
+                    help="seed of the column_draw / column_rng fixtures: an integer >= 0 or "
+                         f"'random' (default: the ini value shakenv_seed, else {DEFAULT_SEED})")
+    parser.addini("shakenv_seed", f"seed of column_draw (default {DEFAULT_SEED})",
+                  default=None)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", f"{MARKER[0]}: {MARKER[1]}")
+    value = config.getoption("shakenv_seed", None)
+    if value is None:
+        value = config.getini("shakenv_seed")
+    config.stash[_SEED_KEY] = resolve_seed(value)
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return (f"shakenv: column_draw seed {config.stash[_SEED_KEY]} (repeat with "
+            f"--shakenv-seed {config.stash[_SEED_KEY]})")
+
+
+@pytest.fixture(scope="session")
+def paper_column():
+    """The paper's column, ``shakenv.Column.paper()`` (N = 60, r = 5 mm)."""
+    from shakenv import Column
+
+    return Column.paper()
+
+
+@pytest.fixture(scope="session")
+def small_column():
+    """A fast column: the paper's material with 10 beads (r = 3 cm)."""
+    from shakenv import Column
+
+    return Column.paper(n_beads=10)
+
+
+@pytest.fixture(scope="session")
+def column_distribution():
+    """The distribution ``column_draw`` samples: ``shakenv.ColumnDistribution()`` (N 20-100,
+    L 0.3-1.2 m, kappa 1e4-1e5 m²/s², beta 10-1000 m²/s, each log-uniform)."""
+    from shakenv import ColumnDistribution
+
+    return ColumnDistribution()
+
+
+@pytest.fixture(scope="session")
+def shakenv_seed(pytestconfig: pytest.Config) -> int:
+    """The run's seed of the column draws (see the module docstring)."""
+    return pytestconfig.stash[_SEED_KEY]
+
+
+@pytest.fixture
+def column_rng(shakenv_seed: int):
+    """A fresh ``numpy.random.Generator`` seeded with ``shakenv_seed`` for each test."""
+    import numpy as np
+
+    return np.random.default_rng(shakenv_seed)
+
+
+@pytest.fixture
+def column_draw(column_distribution, column_rng, shakenv_seed: int, request):
+    """One column drawn from ``column_distribution`` (the first draw of ``column_rng``)."""
+    col = column_distribution.sample(column_rng)
+    request.node.user_properties.append(("shakenv_column", f"{col.describe()} "
+                                         f"(--shakenv-seed {shakenv_seed})"))
+    return col
