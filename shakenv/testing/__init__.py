@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from shakenv.column import Column, ParameterTypeError, check_positive, show
+from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
 from shakenv.drive import Drive
 from shakenv.linear import check_omega, linear_response
 from shakenv.models import Model, get_model
@@ -514,18 +514,21 @@ class OnsetMinimum:
     wall_time: float
 
 
-def onset_minimum(column: Column, omegas=None, *, model: Any = "linear",
-                  criterion: str = "force", rtol: float = 1e-6, refine: bool = True
-                  ) -> OnsetMinimum:
+def onset_minimum(column: Column, omega_range: tuple[float, float] = (5.0, 500.0), *,
+                  n: int = 64, omegas=None, model: Any = "linear", criterion: str = "force",
+                  rtol: float = 1e-6, refine: bool = True) -> OnsetMinimum:
     """min over w0 of a model's onset Gamma_c(w0): what an agent searching the drive plane
     should find (the env's own model gives the env's minimum).
 
     Parameters
     ----------
     column : Column
+    omega_range : (float, float)
+        Lowest and highest w0 in rad/s (default the env's ``omega_range``, 5-500 rad/s).
+    n : int
+        Log-spaced grid points over ``omega_range`` (>= 1; default 64).
     omegas : array_like, optional
-        Frequency grid in rad/s (> 0), default 64 log-spaced from 5 to 500 rad/s (the env's
-        default ``omega_range``).
+        An explicit frequency grid in rad/s (> 0) instead of ``omega_range`` and ``n``.
     model : str, Model subclass or instance
         A model with a direct threshold: "linear" (default; microseconds per point),
         "continuum" or "periodic" (milliseconds per point near the first resonance, but
@@ -549,10 +552,21 @@ def onset_minimum(column: Column, omegas=None, *, model: Any = "linear",
     column = _check_column(column)
     check_criterion(criterion)
     rtol = check_positive("rtol", rtol)
-    om = np.geomspace(5.0, 500.0, 64) if omegas is None else np.sort(np.atleast_1d(
-        check_omega(omegas, allow_zero=False, name="omegas")).astype(float))
-    if om.size == 0:
-        raise ValueError("omegas must hold at least one frequency")
+    if omegas is None:
+        if not (hasattr(omega_range, "__len__") and len(omega_range) == 2):
+            raise ValueError(f"omega_range must be a (low, high) pair in rad/s, got "
+                             f"{show(omega_range)}")
+        lo = check_positive("omega_range[0]", omega_range[0], unit="rad/s")
+        hi = check_positive("omega_range[1]", omega_range[1], unit="rad/s")
+        if lo > hi:
+            raise ValueError(f"omega_range must have low <= high, got ({show(lo)}, "
+                             f"{show(hi)})")
+        om = np.geomspace(lo, hi, check_int("n", n, minimum=1, what="grid points"))
+    else:
+        om = np.unique(np.atleast_1d(check_omega(omegas, allow_zero=False,
+                                                 name="omegas")).astype(float))
+        if om.size == 0:
+            raise ValueError("omegas must hold at least one frequency")
     mdl = _model(model)
     points: dict[float, float] = {}
 

@@ -25,23 +25,29 @@ critical search over it): seconds where the rest take milliseconds. Deselect wit
 
 Loading: on by default, and why
 -------------------------------
-The plugin is registered through the ``pytest11`` entry point named
-``shakenv.testing.plugin``, so pytest loads it in every run once shakenv is installed. That
-is the right default here because
+pytest loads every ``pytest11`` entry point of the environment unless told otherwise, so a
+registered plugin is on by default; "opt-in" would mean not registering it. It is
+registered (entry point ``shakenv.testing.plugin``), because
 
-* it costs nothing where it is not used: this module imports only pytest; shakenv and
-  numpy are imported by the fixtures, when a test asks for one;
+* the people it is for are projects that test against shakenv, whose suites import it
+  anyway: for them loading the plugin costs nothing extra (it defines hooks and fixtures;
+  the fixtures build their columns only when a test asks for one);
 * it takes nothing away: its fixture names are specific and a fixture of the same name in
   a project's conftest.py overrides it; its option is ``--shakenv-*``;
 * the marker must exist whenever a test file uses it: a plugin that had to be named with
   ``-p`` would make ``--strict-markers`` runs that forget the flag fail on collection;
 * it is how pytest users meet library plugins (hypothesis, pytest-benchmark).
 
-Opting out: ``pytest -p no:shakenv.testing.plugin`` (or ``PYTEST_DISABLE_PLUGIN_AUTOLOAD=1``,
-which turns off every entry-point plugin). Opting in explicitly: ``pytest -p
-shakenv.testing.plugin``, which works from a source checkout without the entry point (the
-package not installed, autoloading disabled) and is harmless where the entry point already
-loaded it: the entry point's name is the module's, so pytest sees one plugin, not two.
+The price, measured on 2 cores: loading it imports the ``shakenv`` package (numpy, scipy,
+numba, Gymnasium, and the env's registration with Gymnasium), 0.7-1 s added to the start of
+every pytest run in an environment where shakenv is installed, whether or not the suite
+uses it. Where that matters (a shared environment), opt out with ``pytest -p
+no:shakenv.testing.plugin`` (or ``PYTEST_DISABLE_PLUGIN_AUTOLOAD=1``, which turns off every
+entry-point plugin). Opting in explicitly, ``pytest -p shakenv.testing.plugin``, works from
+a source checkout without the entry point (not installed, or autoloading disabled) and is
+harmless where the entry point already loaded it: the entry point's name is the module's,
+so pytest sees one plugin, not two (under another name pytest would refuse the second
+registration: "Plugin already registered under a different name").
 """
 
 from __future__ import annotations
