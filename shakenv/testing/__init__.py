@@ -568,6 +568,9 @@ def onset_minimum(column: Column, omega_range: tuple[float, float] = (5.0, 500.0
         if om.size == 0:
             raise ValueError("omegas must hold at least one frequency")
     mdl = _model(model)
+    if type(mdl).threshold is Model.threshold:  # the base class's: no direct threshold
+        raise ValueError(f"the {mdl.name} model has no direct threshold; for the "
+                         "time-domain minimum use analysis.score.simulated_minimum")
     points: dict[float, float] = {}
 
     def onset(w: float) -> float:
