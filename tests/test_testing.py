@@ -97,7 +97,7 @@ def test_onset_against_the_linear_model_explains_the_nonlinearity(timedomain_ons
     # message says that the linear model's a-priori bound (0.39) exceeds it
     with pytest.raises(AssertionError, match=_parts(
             "linear model (force criterion)", "leaves out the Hertz nonlinearity",
-            "larger than rtol = 0.01", "physics, not a bug")):
+            "more than rtol = 0.01", "nonlinear physics (a simulation)")):
         assert_onset_close(timedomain_onset, SMALL, model="linear", rtol=1e-2)
     assert_onset_close(timedomain_onset, SMALL, model="linear", rtol=0.2)
 
@@ -297,6 +297,16 @@ def test_plugin_seed_from_ini_random_and_refused(pytester):
     res = pytester.runpytest("-p", "shakenv.testing.plugin", "--shakenv-seed", "-2")
     assert res.ret == pytest.ExitCode.USAGE_ERROR
     res.stderr.fnmatch_lines(["*--shakenv-seed must be an integer >= 0 or 'random'*"])
+
+
+def test_plugin_names_the_drawn_column_of_a_failed_test(pytester):
+    pytester.makepyfile(test_user="""
+        def test_fails(column_draw):
+            assert column_draw.n_beads < 0
+    """)
+    res = pytester.runpytest("-p", "shakenv.testing.plugin", "--shakenv-seed", "11")
+    res.assert_outcomes(failed=1)
+    res.stdout.fnmatch_lines(["*shakenv column_draw*", "column_draw: N=* (--shakenv-seed 11)"])
 
 
 def test_plugin_fixture_overridden_by_a_conftest(pytester):

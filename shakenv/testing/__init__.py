@@ -263,18 +263,22 @@ def _given_reference(reference, criterion: str) -> tuple[float, str, tuple[str, 
 def _bound_note(mdl: Model, column: Column, omega: float, criterion: str, rtol: float,
                 own_bound: float) -> tuple[str, list[str]]:
     """(text after the reference value, notes) on how far the reference is from physics."""
-    extra = f" (its stated error bound {own_bound:.2g})" if math.isfinite(own_bound) else ""
-    notes = []
     try:
         physics = float(mdl.error_bound(column, omega, criterion, rtol))
     except (ValueError, ArithmeticError):
         physics = math.inf
+    # the closed forms state their distance to the nonlinear physics as their bound: it goes
+    # into the note; a solved model (the periodic orbit) states its own truncation
+    own = math.isfinite(own_bound) and not math.isclose(own_bound, physics, rel_tol=1e-9)
+    extra = f" (its stated error bound {own_bound:.2g})" if own else ""
+    notes = []
     if physics > rtol:
         what = ("leaves out the Hertz nonlinearity" if mdl.name in ("linear", "continuum")
                 else "is an approximation")
-        notes.append(f"the {mdl.name} model {what}: its a-priori relative error against "
-                     f"the nonlinear onset here is {physics:.2g} (Model.error_bound), larger "
-                     f"than rtol = {rtol:g}, so the difference may be physics, not a bug")
+        notes.append(f"the {mdl.name} model {what}: against the nonlinear onset it may be off "
+                     f"by {physics:.2g} relative here (Model.error_bound), more than rtol = "
+                     f"{rtol:g}; if actual comes from the nonlinear physics (a simulation), "
+                     "that may be the whole difference")
     return extra, notes
 
 
@@ -468,20 +472,23 @@ def assert_margin_close(actual, column: Column, drive: Drive, *, model: Any = "p
         return "holds" if m > 0 else ("separated" if math.isfinite(m) else "no answer")
 
     kind = "" if ans.margin_kind == "exact" else f", {ans.margin_kind}"
+    bound = mdl.margin_bound(column, drive, criterion)
+    stated = ("" if not math.isfinite(ans.error_bound)
+              or math.isclose(ans.error_bound, bound, rel_tol=1e-9)
+              else f"; its stated error bound {ans.error_bound:.2g}")
     rows = [("column", column.describe()), ("drive", _drive_text(column, drive)),
             ("actual margin", f"{_fmt(got)} ({verdict(got)})"),
-            (f"{mdl.name} model margin", f"{_fmt(ref)} ({verdict(ref)}; its stated error "
-                                         f"bound {ans.error_bound:.2g}{kind})"),
+            (f"{mdl.name} model margin", f"{_fmt(ref)} ({verdict(ref)}{stated}{kind})"),
             ("ratio", f"actual / {mdl.name} = {_fmt(_ratio(got, ref))}"),
             ("tolerance", _tolerance_row(abs(got - ref) if math.isfinite(got) else math.inf,
                                          atol, rtol, ref))]
     notes = [f"margins are in units of {_MARGIN_UNIT[criterion]}"]
     if (got > 0) != (ref > 0):
         notes.append("the two disagree on the verdict (one holds, one separates)")
-    bound = mdl.margin_bound(column, drive, criterion)
     if math.isfinite(bound) and bound > atol:
-        notes.append(f"the {mdl.name} model's a-priori margin error against the nonlinear "
-                     f"physics at this drive is {bound:.2g} (Model.margin_bound), above atol")
+        notes.append(f"the {mdl.name} model's margin may be off the nonlinear physics by "
+                     f"{bound:.2g} at this drive (Model.margin_bound), more than atol; if "
+                     "actual comes from the nonlinear physics, that may be the difference")
     _fail(f"Margin not within tolerance of the {mdl.name} model ({criterion} criterion)", rows,
           notes, err_msg)
 

@@ -14,7 +14,8 @@ Fixtures
 ``column_rng``              ``numpy.random.default_rng(shakenv_seed)``, fresh for each test
 ``column_draw``             one column drawn from ``column_distribution`` with ``column_rng``:
                             the same column in every test of a run, reproducible from the seed
-                            (it is recorded in the test's ``user_properties``)
+                            (recorded in the test's ``user_properties``, and shown with the
+                            seed in the report of a test that fails)
 ==========================  ==================================================================
 
 Marker
@@ -65,6 +66,7 @@ MARKER = ("timedomain", "the test runs shakenv's time-domain model (shakenv.simu
           "critical searches over it): seconds, not milliseconds; deselect with "
           "-m 'not timedomain'")
 _SEED_KEY = pytest.StashKey[int]()
+_DRAW_KEY = pytest.StashKey[str]()
 
 
 def resolve_seed(value: str | int | None) -> int:
@@ -150,6 +152,17 @@ def column_rng(shakenv_seed: int):
 def column_draw(column_distribution, column_rng, shakenv_seed: int, request):
     """One column drawn from ``column_distribution`` (the first draw of ``column_rng``)."""
     col = column_distribution.sample(column_rng)
-    request.node.user_properties.append(("shakenv_column", f"{col.describe()} "
-                                         f"(--shakenv-seed {shakenv_seed})"))
+    text = f"{col.describe()} (--shakenv-seed {shakenv_seed})"
+    request.node.user_properties.append(("shakenv_column", text))
+    request.node.stash[_DRAW_KEY] = text
     return col
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call):
+    """A failed test that drew a column says which, and how to draw it again."""
+    outcome = yield
+    report = outcome.get_result()
+    text = item.stash.get(_DRAW_KEY, None)
+    if text is not None and report.failed:
+        report.sections.append(("shakenv column_draw", f"column_draw: {text}"))
