@@ -5,8 +5,9 @@ repository root, with only the repository on the path.
   shakenv.testing.plugin`` as a source checkout needs it;
 * ``scripted_rollout.py`` and ``rl_experiment.py`` run as smoke runs in their small-budget
   modes (``--quick`` and ``SHAKENV_EXAMPLE_QUICK=1``, one each), checked by exit code and
-  the files they write; their full runs (a 32-trial rollout, ~40 s of training) are marked
-  slow, and the full RL run must beat random search, the least a minute of training owes.
+  the files they write; their full runs (a 32-trial rollout, 60k trials of training) are
+  marked slow, and the trained agent must beat random search, the least a minute of
+  training owes.
 """
 
 from __future__ import annotations
@@ -84,7 +85,10 @@ def test_scripted_rollout_full(tmp_path):
 
 @pytest.mark.slow
 def test_rl_experiment_full_beats_random_search(tmp_path):
-    _run([str(EXAMPLES / "rl_experiment.py"), "--out", str(tmp_path)])
+    # a fixed number of trials rather than the example's wall clock, so that the outcome
+    # does not depend on the machine's load (60k trials: ~30-60 s on 2 cores)
+    _run([str(EXAMPLES / "rl_experiment.py"), "--out", str(tmp_path), "--seconds", "600",
+          "--timesteps", "60000"])
     med = _medians((tmp_path / "rl_experiment.md").read_text())
     assert med["scripted"] < 1.05, med  # starts at the theory's minimum, 0.6 % away
     assert med["ppo"] < med["random"], med
