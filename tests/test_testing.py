@@ -102,9 +102,13 @@ def test_onset_against_the_linear_model_explains_the_nonlinearity(timedomain_ons
     assert_onset_close(timedomain_onset, SMALL, model="linear", rtol=0.2)
 
 
-def test_onset_not_finite_fails_with_the_reason():
+def test_onset_not_finite_or_not_converged_fails_with_the_reason():
     with pytest.raises(AssertionError, match="actual is not a finite number"):
         assert_onset_close(math.nan, SMALL, OMEGA, model="continuum")
+    unconverged = SimpleNamespace(gamma=0.5, omega=OMEGA, converged=False,
+                                  message="bracket too wide")
+    with pytest.raises(AssertionError, match="did not converge: bracket too wide"):
+        assert_onset_close(unconverged, SMALL, model="continuum")
 
 
 def test_onset_bad_arguments():

@@ -223,9 +223,11 @@ def assert_onset_close(actual, column: Column, omega: float | None = None, *,
             ("ratio", f"actual / {label} = {_fmt(_ratio(got, ref))}"),
             ("tolerance", _tolerance_row(abs(got - ref) if math.isfinite(got) else math.inf,
                                          atol, rtol, ref))]
-    notes = ref_note[1]
+    notes = list(ref_note[1])
     if not math.isfinite(got):
-        notes = ["actual is not a finite number: the code under test found no onset", *notes]
+        notes.insert(0, "actual is not a finite number: the code under test found no onset")
+    if getattr(actual, "converged", True) is False:
+        notes.insert(0, f"actual says it did not converge: {getattr(actual, 'message', '')}")
     _fail(f"Onset not within tolerance of the {label} ({criterion} criterion)", rows, notes,
           err_msg)
 
