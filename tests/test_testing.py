@@ -74,8 +74,9 @@ def test_onset_failure_names_model_column_drive_values_ratio_and_tolerance(timed
             "periodic model (force criterion)", "N=10, L=0.6 m, kappa=28000 m²/s², beta=127",
             "w0 = 100 rad/s", "actual Gamma_c:", f"{wrong:.6g}", "periodic model Gamma_c:",
             "0.36401", "ratio:", "actual / periodic model = 1.1", "tolerance:",
-            "rtol |reference| = 0 + 0.001")):
-        assert_onset_close(wrong, SMALL, OMEGA, model="periodic", rtol=1e-3)
+            "rtol |reference| = 0 + 0.001", "my context")):
+        assert_onset_close(wrong, SMALL, OMEGA, model="periodic", rtol=1e-3,
+                           err_msg="my context")
 
 
 def test_onset_against_the_continuum_theory_and_a_given_reference(timedomain_onset):

@@ -120,10 +120,10 @@ def _fail(title: str, rows: list[tuple[str, str]], notes: list[str], err_msg: st
     raise AssertionError("\n".join(lines))
 
 
-def _tolerance_row(diff: float, atol: float, rtol: float, ref: float, unit: str = "") -> str:
+def _tolerance_row(diff: float, atol: float, rtol: float, ref: float) -> str:
     allowed = atol + rtol * abs(ref)
-    return (f"|difference| = {_fmt(diff)}{unit} > atol + rtol |reference| = {atol:g} + "
-            f"{rtol:g} x {_fmt(abs(ref))} = {_fmt(allowed)}{unit}")
+    return (f"|difference| = {_fmt(diff)} > atol + rtol |reference| = {atol:g} + "
+            f"{rtol:g} x {_fmt(abs(ref))} = {_fmt(allowed)}")
 
 
 def _model(model) -> Model:
