@@ -25,7 +25,7 @@ test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check shakenv analysis agents tests
+	$(VENV)/bin/ruff check shakenv analysis agents tooling shakenv_cli tests examples
 
 bench: $(STAMP)
 	$(VENV)/bin/shakenv bench sim

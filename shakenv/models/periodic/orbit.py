@@ -91,6 +91,16 @@ class _Tail:
     top: float
     harmonics: int
 
+    def harmonics_at(self, target: float) -> int:
+        """H at which the fitted geometric tail would be ``target`` (smaller than H where
+        the estimate is below it; at least 0.6 H, and H itself if the fit is not
+        geometric)."""
+        h = self.harmonics
+        if not (self.rho < 0.9 and self.rho > 0 and self.estimate > 0 and target > 0):
+            return h
+        shift = math.log(target / self.estimate) / math.log(self.rho)
+        return int(max(math.ceil(0.6 * h), min(h, h + math.ceil(shift))))
+
     def harmonics_for(self, rtol: float) -> int:
         """H at which the geometric tail would fall to rtol / 2 (at least H + 2)."""
         h = self.harmonics
@@ -457,23 +467,34 @@ class _Levels:
       resonance of the column just above H, e.g. at w0 = 50 rad/s on the paper's column,
       where the harmonics 11 and 15 meet its third and fourth modes).
 
-    A first level is accepted alone only if its tail is below rtol / SINGLE_LEVEL_SAFETY.
+    A first level is accepted alone only if its tail is below rtol / SINGLE_LEVEL_SAFETY,
+    or, continuing from a neighbouring scene (``prior``: the calibration ratio and the H
+    that were validated there, on more than one level), if it has at least that H and its
+    tail times that ratio meets rtol.
     """
 
-    def __init__(self, rtol: float):
+    def __init__(self, rtol: float, prior: tuple[float, int] | None = None):
         self.rtol = rtol
         self.history: list[tuple[float, float, int]] = []  # (value, tail, H)
+        self.prior = prior
+        self.calibration = math.nan  # the ratio behind the last accepted estimate
 
     def add(self, value: float, tail: _Tail) -> tuple[bool, float]:
         """Record a level; returns (accept, error estimate)."""
         est = tail.estimate
         if not self.history:
             self.history.append((value, est, tail.harmonics))
+            if self.prior is not None and tail.harmonics >= self.prior[1]:
+                ratio = max(1.0, self.prior[0])
+                self.calibration = ratio
+                return est * ratio <= self.rtol, est * ratio
             return est <= self.rtol / SINGLE_LEVEL_SAFETY, est
         ratio = 1.0
         for v, t, _ in self.history:
             if t > 0 and math.isfinite(t):
                 ratio = max(ratio, abs(value - v) / t)
+        if self.prior is not None:
+            ratio = max(ratio, self.prior[0])
         d = abs(value - self.history[-1][0])
         carried = d
         if len(self.history) >= 2:
@@ -481,6 +502,7 @@ class _Levels:
             if d_prev > 0:
                 carried = d * min(1.0, d / d_prev)
         self.history.append((value, est, tail.harmonics))
+        self.calibration = ratio
         err = max(est * ratio, carried)
         return err <= self.rtol, err
 
@@ -766,6 +788,13 @@ class OnsetOrbit:
         margin truncation error over ``log_slope``.
     log_slope : float
         |d margin / d ln A0| at onset (how fast the margin falls through zero).
+    calibration : float
+        How far the spectral tail estimate under- or overestimated on this scene (the
+        ratio behind ``error_bound``; NaN where a single level was trusted alone): a
+        continuation to a neighbouring frequency starts from it.
+    next_harmonics : int
+        The H this onset's calibrated tail predicts for rtol / 2 (where a continuation
+        to a neighbouring frequency starts; at least 0.6 times this onset's H).
     """
 
     gamma: float
@@ -778,6 +807,8 @@ class OnsetOrbit:
     wall_time: float
     error_bound: float = math.inf
     log_slope: float = math.nan
+    calibration: float = math.nan
+    next_harmonics: int = 0
 
 
 #: the bracketed Newton on A0 hands over to the bordered Newton below this relative step
@@ -980,13 +1011,18 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
     h = default_harmonics(column, omega) if auto else int(harmonics)
     start_w = None
     start_amp = math.nan
+    prior = None
     if guess is not None and guess.orbit.found and guess.orbit.w is not None:
         start_w = np.ascontiguousarray(guess.orbit.w[:, 1:].T)
         start_amp = guess.gamma * g / omega**2
-        if auto:
-            h = max(h, (start_w.shape[1] - 1) // 2)
+        if auto and math.isfinite(guess.calibration):
+            # continuation: start at the H the neighbour's calibrated tail predicts for
+            # rtol / 2, with its calibration (one level instead of two or three); the
+            # level sequence goes on from there if this frequency needs more
+            h = max(default_harmonics(column, omega), guess.next_harmonics)
+            prior = (guess.calibration, 0)
     iterations = factorizations = 0
-    levels = _Levels(rtol)
+    levels = _Levels(rtol, prior)
     while True:
         solver = _Solver(column, omega, 2 * h + 1)
         search = _OnsetSearch(solver)
@@ -1061,10 +1097,15 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
         message += (f"; contact {k} (bead {k} on bead {k + 1}) unloads before the top one "
                     f"(min force {rel[:, k].min():.3g} of its static value): the orbit is "
                     "not the physical state there, and this is not the physical onset")
+    calibration = levels.calibration if len(levels.history) > 1 or prior else math.nan
+    tail = meas["tail"]
+    next_h = tail.harmonics_at(0.5 * rtol * log_slope / max(1.0, calibration)) \
+        if math.isfinite(calibration) else orbit.harmonics
     return OnsetOrbit(gamma=drive.froude(g), amplitude=amp, orbit=orbit,
                       iterations=iterations, factorizations=factorizations,
                       converged=converged, message=message, error_bound=gamma_error,
-                      log_slope=log_slope, wall_time=time.perf_counter() - wall0)
+                      log_slope=log_slope, wall_time=time.perf_counter() - wall0,
+                      calibration=float(calibration), next_harmonics=int(next_h))
 
 
 def _failed_onset(column, omega, why, iterations, factorizations, wall0) -> OnsetOrbit:
