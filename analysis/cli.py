@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from analysis.inverse_cli import add_cmd_fit  # noqa: F401  (registers `shakenv fit`)
 from shakenv import Column
 
 __all__ = ["add_commands", "add_column_options", "check_output_dir", "column_from_args"]

@@ -1417,11 +1417,13 @@ def synthetic_onsets(column: Column, omegas, *, model: str = "periodic",
     return true, true + sigma * rng.standard_normal(om.size), sigma
 
 
-def model_curve(column: Column, omegas, model: str = "periodic", rtol: float = 1e-4
+def model_curve(column: Column, omegas, model: str = "periodic", rtol: float = 1e-3
                 ) -> np.ndarray:
-    """The model's onset Gamma_c at many frequencies (NaN where it has none), rad/s in;
-    the periodic model by continuation in w0 (each onset warm-started from its
-    neighbour's)."""
+    """The model's onset Gamma_c at many frequencies (rad/s; NaN where it has none).
+
+    The periodic model by continuation in w0 from the highest frequency down (each onset
+    warm-started from its neighbour's; the harmonics grow as w0 falls), to ``rtol``
+    (default 1e-3: for figures)."""
     om = np.asarray(omegas, dtype=float)
     if model != "periodic":
         return _ClosedForm(column, om, (), "force", model)._values(column)
@@ -1430,7 +1432,7 @@ def model_curve(column: Column, omegas, model: str = "periodic", rtol: float = 1
     out = np.full(om.size, np.nan)
     prev = None
     lowest = lowest_supported_omega(column)
-    for i in np.argsort(om):
+    for i in np.argsort(om)[::-1]:
         w = float(om[i])
         if w < lowest:
             continue
@@ -1443,7 +1445,7 @@ def model_curve(column: Column, omegas, model: str = "periodic", rtol: float = 1
     return out
 
 
-def plot_fit(fit: MaterialFit, path=None, *, points: int = 60, theory_fit: MaterialFit |
+def plot_fit(fit: MaterialFit, path=None, *, points: int = 40, theory_fit: MaterialFit |
              None = None):
     """Figure of a fit: data with error bars, the fitted model's onset curve, the
     continuum R^{-1} of the same material, (optionally) the theory's own fit, and the
