@@ -21,11 +21,18 @@ Method
   answer; on the same data their fit is biased (see the README).
 * **Periodic onsets along the fit.** The harmonics H_i of each frequency are chosen once,
   by the adaptive error estimate (``harmonics="auto"``) at the starting point, then held
-  fixed, so that the onsets are smooth functions of the parameters; every onset is
-  warm-started (``onset_orbit(guess=...)``) from the onset at the last accepted point of
-  the optimiser. At the end the onsets are re-solved with adaptive harmonics and the
-  Floquet check at the estimate; if they moved by more than a tenth of a sigma, H_i is
-  updated and the fit repeated (at most ``MAX_ROUNDS`` rounds).
+  fixed, so that the onsets are smooth functions of the parameters. Every onset is
+  warm-started (``onset_orbit(guess=...)``) from the onset at the last point the optimiser
+  accepted, moved to first order along its sensitivity (dA0/dp and dW/dp come with the
+  implicit Jacobian): near the end a warm onset costs two block eliminations. At the
+  estimate, each onset's error is the start's adaptive (calibrated) estimate scaled by
+  the growth of its raw spectral tail since; if that exceeds a tenth of sigma the onsets
+  are re-solved adaptively there, and the fit is repeated with the new H if they moved by
+  more than a tenth of sigma (at most ``MAX_ROUNDS`` rounds). With ``stability`` the
+  onsets at the estimate are re-solved (same H, warm) with the Floquet check.
+* **Stopping.** The optimiser stops once a Gauss-Newton step is below ``GN_STOP`` of every
+  parameter's stderr (its own tolerances are set tight); ``converged`` needs a
+  Gauss-Newton step from the estimate below 1 % of every stderr.
 * **Jacobian.** "implicit" (default for the periodic model): the implicit-function theorem
   on the bordered onset system (orbit residual R(w, A0; p) = 0, top-force minimum
   m(w, A0; p) = 0): d A0 / d p = -(m_p - m_w J^{-1} R_p) / (m_A - m_w J^{-1} R_A), one
@@ -37,7 +44,9 @@ Method
   delta'). "fd": central differences with the step ``FD_STEP`` in ln p (onsets
   warm-started, H fixed; the onsets converge to ~1e-10, so the difference quotient is good
   to ~1e-6). The closed forms always use central differences (step ``FD_STEP``; their
-  values are accurate to ~1e-15, so the quotient is good to ~1e-10).
+  values are accurate to ~1e-15, so the quotient is good to ~1e-10). (The implicit
+  Jacobian builds its block elimination with ``shakenv.periodic._Solver`` and the kernels
+  of ``shakenv.periodic_kernels``: an internal interface of the periodic model.)
 * **Start.** The continuum theory's fit (microseconds per evaluation) from the column's
   kappa and beta; the nonlinear fit starts there.
 * **Uncertainty.** The linearised covariance (J^T J)^{-1} (times s² when sigma is
@@ -47,11 +56,14 @@ Method
   Delta the chi²(1) quantile (t² with estimated sigma), solved by Newton on the signed
   root of the profile's rise; "linear": x_j +- z se_j in ln p; "bootstrap": a parametric
   bootstrap (refits of the fitted curve plus Gaussian noise of the data's sigma),
-  percentile intervals.
+  percentile intervals. A profile point with a lower chi² than the estimate's restarts
+  the fit from there (at most ``MAX_RESTARTS`` times).
 * **Identifiability.** From the sigma-weighted Jacobian in ln p: each parameter's stderr
   in ln p (its relative error), the correlation and the condition number of the
-  column-normalised Jacobian. Verdict "not identifiable" when a parameter's relative
-  stderr exceeds ``NOT_DETERMINED`` (not known within a factor e at one sigma), "poorly
+  column-normalised Jacobian; and the profile intervals. Verdict "not identifiable" when
+  a parameter's relative stderr exceeds ``NOT_DETERMINED`` (not known within a factor e
+  at one sigma) or its profile interval reaches the search bound on a side (the data do
+  not bound it there), "poorly
   determined" above ``POORLY_DETERMINED`` or when |correlation| > ``MAX_CORRELATION`` (the
   data fix one combination kappa^a beta^b, named in the verdict); an ``IdentifiabilityWarning``
   is issued with the reason. Far below the first resonance (every w_i < w_1 / 2) the
@@ -80,7 +92,8 @@ from shakenv.models.base import check_criterion
 from shakenv.models.bounds import linear_threshold
 
 __all__ = ["FIT_MODELS", "FIT_PARAMETERS", "INTERVAL_METHODS", "IdentifiabilityWarning",
-           "MAX_GAMMA", "MaterialFit", "bench_fit", "check_data", "fit_material",
+           "MAX_GAMMA", "MaterialFit", "bench_fit", "check_data", "compare_models",
+           "fit_material",
            "model_curve", "plot_fit", "synthetic_onsets"]
 
 #: Models that fit (name -> kind).
@@ -533,6 +546,8 @@ class _Periodic(_Evaluator):
                 return True, self.verification
         if self.stability:
             ons = self.onsets(x, stability=True)
+        else:
+            self.verification += "; Floquet stability not checked (stability=False)"
         self.final = ons
         for i, o in enumerate(ons):
             if o is None:
@@ -849,9 +864,13 @@ class MaterialFit:
     start : dict
         The starting point {"kappa", "beta"} (the continuum fit for the nonlinear model).
     n_model_evaluations : int
-        Onset solves (periodic) or onset values (closed forms), all phases.
+        Onset solves (periodic) or onset values (closed forms) of the fitted model, all
+        phases (fit, verification, intervals).
     n_jacobian_evaluations : int
-        Jacobian evaluations (each one elimination per frequency with jacobian="implicit").
+        Jacobian evaluations of the fitted model (each one elimination per frequency with
+        jacobian="implicit").
+    n_start_evaluations : int
+        Onset values of the continuum theory's fit that gave the start (0 without it).
     wall_time : float
         Seconds, all phases (intervals included).
     fit_time : float
@@ -909,6 +928,7 @@ class MaterialFit:
     start: dict
     n_model_evaluations: int
     n_jacobian_evaluations: int
+    n_start_evaluations: int
     wall_time: float
     fit_time: float
     jacobian: str
@@ -955,7 +975,10 @@ class MaterialFit:
         lines.append(f"identifiability: {self.identifiability}")
         lines.append(f"converged: {self.converged}" + (f" ({self.message})" if self.message
                                                        else ""))
-        lines.append(f"cost: {self.n_model_evaluations} model evaluations, "
+        start = (f" (+ {self.n_start_evaluations} continuum values for the start)"
+                 if self.n_start_evaluations else "")
+        unit = "onset solves" if self.model == "periodic" else "onset values"
+        lines.append(f"cost: {self.n_model_evaluations} {unit}{start}, "
                      f"{self.n_jacobian_evaluations} Jacobians ({self.jacobian}), "
                      f"{self.fit_time:.3g} s to the estimate, {self.wall_time:.3g} s in all")
         return "\n".join(lines)
@@ -1053,7 +1076,10 @@ def _fit_core(ev: _Evaluator, data, sigma, x0, lb, ub, estimated=False):
     note = ""
     for _ in range(MAX_ROUNDS):
         res = _least_squares(prob, x0, lb, ub, estimated)
-        redo, note = ev.finish(res.x, sigma)
+        scale = 1.0
+        if estimated:  # sigma_i = s Gamma_i with s from the scatter
+            scale = math.sqrt(float(res.fun @ res.fun) / max(data.size - res.x.size, 1))
+        redo, note = ev.finish(res.x, sigma * scale)
         if not redo:
             break
         x0 = res.x
@@ -1232,7 +1258,7 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
     ev = _evaluator(model, column, om, names, criterion, rtol, jacobian, stability)
 
     # 1. the start: the continuum theory's fit (cheap)
-    n_evals = n_jacs = 0
+    n_start = 0
     x0 = x_col
     start_info = {n: getattr(column, n) for n in FIT_PARAMETERS}
     if start == "continuum" and model != "continuum":
@@ -1245,8 +1271,7 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
                                                for n, v in zip(names, x0, strict=True)}}
         except ValueError:
             pass  # no continuum onset somewhere at the column's values: start there
-        n_evals += ev0.n_evaluations
-        n_jacs += ev0.n_jacobian
+        n_start = ev0.n_evaluations
     start_info["from"] = start if model != "continuum" else "column"
 
     # 2. the fit, restarted from a lower minimum if the profile finds one
@@ -1324,8 +1349,8 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
         model_gammas=est["model_g"], model_errors=est["errors"], model=model,
         criterion=criterion,
         column=fitted_col, start=start_info,
-        n_model_evaluations=n_evals + ev.n_evaluations,
-        n_jacobian_evaluations=n_jacs + ev.n_jacobian,
+        n_model_evaluations=ev.n_evaluations, n_jacobian_evaluations=ev.n_jacobian,
+        n_start_evaluations=n_start,
         wall_time=time.perf_counter() - t0, fit_time=fit_time,
         jacobian=("implicit" if (model == "periodic" and jacobian == "implicit")
                   else f"fd, central, step {FD_STEP:g} in ln p"),
@@ -1483,43 +1508,131 @@ def plot_fit(fit: MaterialFit, path=None, *, points: int = 40, theory_fit: Mater
     return fig
 
 
+def compare_models(noise: float = 0.01, seed: int = 1) -> str:
+    """The README's comparison: one synthetic data set (the periodic model's onsets at the
+    paper's constants at ``OMEGAS_DEMO``, relative noise ``noise``), fitted by the periodic
+    model, the continuum theory and the discrete linear model. Returns markdown: the
+    onsets against R^{-1} at the true material, then each model's estimates."""
+    truth = Column.paper()
+    om = OMEGAS_DEMO
+    true, data, sigma = synthetic_onsets(truth, om, noise=noise, seed=seed, rtol=1e-6)
+    rinv = model_curve(truth, om, "continuum")
+    lin = model_curve(truth, om, "linear")
+    lines = [f"Synthetic data: the periodic model's force-criterion onsets at the paper's "
+             f"constants (kappa = {truth.kappa:g} m^2/s^2, beta = {truth.beta:g} m^2/s, "
+             f"N = 60, L = 0.6 m), {100 * noise:g} % relative noise (seed {seed}).", "",
+             "| w0 (rad/s) | Gamma_c (periodic, true) | data | R^-1 continuum | linear "
+             "1/abs(W_N) | onset vs R^-1 |", "|---:|---:|---:|---:|---:|---:|"]
+    for w, g, d, r, li in zip(om, true, data, rinv, lin, strict=True):
+        lines.append(f"| {w:g} | {g:.4f} | {d:.4f} | {r:.4f} | {li:.4f} | "
+                     f"{100 * (g / r - 1):+.1f} % |")
+    lines += ["", "| model fitted | kappa (m^2/s^2) | beta (m^2/s) | kappa vs truth | "
+              "beta vs truth | chi2 / dof | p-value | wall (s) |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    start = truth.replace(kappa=truth.kappa * 1.3, beta=truth.beta * 0.7)
+    for model in FIT_MODELS:
+        f = fit_material(start, om, data, sigma=sigma, model=model, warn=False)
+        dk = (f.kappa - truth.kappa) / f.kappa_stderr
+        db = (f.beta - truth.beta) / f.beta_stderr
+        lines.append(
+            f"| {model} | {f.kappa:.0f} +- {f.kappa_stderr:.0f} | {f.beta:.1f} +- "
+            f"{f.beta_stderr:.1f} | {100 * (f.kappa / truth.kappa - 1):+.1f} % "
+            f"({dk:+.1f} stderr) | {100 * (f.beta / truth.beta - 1):+.1f} % ({db:+.1f} "
+            f"stderr) | {f.chi2:.3g} / {f.dof} | {f.p_value:.2g} | {f.wall_time:.2f} |")
+    return "\n".join(lines)
+
+
+#: The demonstration's frequencies (rad/s): through the first resonance of the paper's
+#: column (121.5 rad/s), where the theory is most biased.
+OMEGAS_DEMO = np.array([50.0, 70.0, 90.0, 100.0, 120.0, 140.0, 160.0, 180.0])
+
+
 def bench_fit(repeat: int = 3, quick: bool = False) -> str:
     """Benchmark: a two-parameter (kappa, beta) fit to 8 periodic-model onsets on the
-    paper's column (synthetic, 1 % noise, truth = the paper's material, start = the column
-    with kappa x 1.3 and beta x 0.7), JIT warm, best of ``repeat``. Returns a markdown table.
+    paper's column (synthetic, 1 % noise, truth = the paper's material; the fit starts
+    from kappa x 1.3, beta x 0.7 and then from the continuum theory's fit), JIT warm, best
+    of ``repeat``; then where the time goes. Returns markdown tables. Command:
+    ``shakenv fit --bench``.
     """
     from analysis.bench import machine_line
+    from shakenv.periodic import onset_orbit
 
     truth = Column.paper()
-    om = np.array([50.0, 70.0, 90.0, 100.0, 120.0, 140.0, 160.0, 180.0])
-    _, data, sigma = synthetic_onsets(truth, om, noise=0.01, seed=1)
+    om = OMEGAS_DEMO
+    _, data, sigma = synthetic_onsets(truth, om, noise=0.01, seed=1, rtol=1e-6)
     start = truth.replace(kappa=truth.kappa * 1.3, beta=truth.beta * 0.7)
     fit_material(start, om, data, sigma=sigma, intervals="linear")  # warm the JIT
-    rows = []
-    configs = [("implicit", "linear"), ("fd", "linear"), ("implicit", "profile")]
+    configs = [("implicit", "linear", False), ("implicit", "linear", True),
+               ("implicit", "profile", True), ("fd", "linear", False)]
     if quick:
         configs = configs[:1]
         repeat = 1
-    for jac, ints in configs:
+    rows = []
+    for jac, ints, stab in configs:
         best = None
         for _ in range(repeat):
-            f = fit_material(start, om, data, sigma=sigma, jacobian=jac, intervals=ints)
+            f = fit_material(start, om, data, sigma=sigma, jacobian=jac, intervals=ints,
+                             stability=stab)
             if best is None or f.wall_time < best.wall_time:
                 best = f
-        rows.append((jac, ints, best))
-    lines = [machine_line(), "",
+        rows.append((jac, ints, stab, best))
+    import os
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    lines = [machine_line() + f"; load average {load:.1f} at the start", "",
              "Two-parameter fit (kappa, beta), periodic model, 8 onsets at "
              f"{', '.join(f'{w:g}' for w in om)} rad/s, paper's column, 1 % noise (seed 1); "
-             "start kappa x 1.3, beta x 0.7; continuum-theory start; JIT warm, best of "
-             f"{repeat}.", "",
-             "| Jacobian | intervals | kappa | beta | kappa err / stderr | beta err / stderr "
-             "| onset solves | Jacobians | to the estimate (s) | total (s) | converged |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
-    for jac, ints, f in rows:
+             "start kappa x 1.3, beta x 0.7, then the continuum theory's fit; JIT warm, "
+             f"best of {repeat}.", "",
+             "| Jacobian | intervals | Floquet check | kappa | beta | kappa err / stderr | "
+             "beta err / stderr | onset solves | Jacobians | to the estimate (s) | total (s) "
+             "| converged |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for jac, ints, stab, f in rows:
         lines.append(
-            f"| {jac} | {ints} | {f.kappa:.5g} | {f.beta:.5g} | "
+            f"| {jac} | {ints} | {'yes' if stab else 'no'} | {f.kappa:.5g} | {f.beta:.5g} | "
             f"{(f.kappa - truth.kappa) / f.kappa_stderr:+.2f} | "
             f"{(f.beta - truth.beta) / f.beta_stderr:+.2f} | {f.n_model_evaluations} | "
             f"{f.n_jacobian_evaluations} | {f.fit_time:.3f} | {f.wall_time:.3f} | "
             f"{f.converged} |")
+    if quick:
+        return "\n".join(lines)
+    # where the time goes: the pieces of one fit, timed alone (best of `repeat`)
+    f = rows[0][3]
+    names = ("kappa", "beta")
+    x0 = np.log([f.start["kappa"], f.start["beta"]])
+
+    def best_of(fn):
+        t_best = math.inf
+        for _ in range(repeat):
+            t = time.perf_counter()
+            fn()
+            t_best = min(t_best, time.perf_counter() - t)
+        return t_best
+
+    t_start = best_of(lambda: fit_material(start, om, data, sigma=sigma, model="continuum",
+                                           intervals="linear"))
+    rtol = _auto_rtol(data, sigma)
+    ev = _Periodic(start, om, names, "force", rtol, "implicit", False)
+    t_auto = best_of(lambda: (ev._cache.clear(), ev.fix_harmonics(x0)))
+    t_jac = best_of(lambda: [_onset_log_sensitivities(a.onset) for a in ev.anchor])
+    ev.log_jacobian(x0)
+    ons0 = [a.onset for a in ev.anchor]
+    col = ev.column(x0 + 1e-3)
+    t_warm = best_of(lambda: [onset_orbit(col, float(w), rtol=rtol, harmonics=h,
+                                          stability=False, guess=a.guess(x0 + 1e-3))
+                              for w, h, a in zip(om, ev.harmonics, ev.anchor, strict=True)])
+    t_floq = best_of(lambda: [onset_orbit(o.orbit.column, o.orbit.drive.omega, rtol=rtol,
+                                          harmonics=o.orbit.harmonics, stability=True,
+                                          guess=o) for o in ons0]) - t_warm
+    lines += ["", "Where the time goes (each piece alone, 8 frequencies, best of "
+              f"{repeat}; H = {', '.join(str(h) for h in ev.harmonics)}):", "",
+              "| piece | seconds | per fit |", "|---|---:|---|",
+              f"| the continuum theory's fit (the start) | {t_start:.4f} | once |",
+              f"| adaptive onsets at the start (fix H; cold) | {t_auto:.3f} | once |",
+              f"| one evaluation: 8 warm, predicted onsets at fixed H (step 1e-3) | "
+              f"{t_warm:.3f} | once per optimiser iteration |",
+              f"| one implicit Jacobian (8 eliminations, 3 right-hand sides) | {t_jac:.3f} | "
+              "once per accepted iteration |",
+              f"| Floquet checks of the 8 onset orbits at the estimate | {t_floq:.3f} | once "
+              "(stability=True) |"]
     return "\n".join(lines)

@@ -111,6 +111,7 @@ def _fit_json(fit) -> dict:
            "message": fit.message, "start": fit.start,
            "n_model_evaluations": fit.n_model_evaluations,
            "n_jacobian_evaluations": fit.n_jacobian_evaluations,
+           "n_start_evaluations": fit.n_start_evaluations,
            "wall_time": fit.wall_time, "column": {
                "n_beads": fit.column.n_beads, "length": fit.column.length,
                "gravity": fit.column.gravity}}

@@ -216,6 +216,20 @@ def test_profile_intervals_keep_their_level_where_the_likelihood_is_not_quadrati
     assert np.all((lo <= rates["profile"]) & (rates["profile"] <= hi)), rates
 
 
+def test_bootstrap_intervals_agree_with_the_profile_on_a_quadratic_problem():
+    _, data, sigma = synthetic_onsets(PAPER, OMEGAS, model="continuum", noise=0.02, seed=4)
+    boot = fit_material(START, OMEGAS, data, sigma=sigma, model="continuum",
+                        intervals="bootstrap", n_bootstrap=400, seed=0)
+    prof = fit_material(START, OMEGAS, data, sigma=sigma, model="continuum")
+    assert boot.interval_method.startswith("parametric bootstrap (400 refits of 400")
+    for name in ("kappa", "beta"):
+        est = math.log(getattr(prof, name))
+        for b, p in zip(boot.intervals[name], prof.intervals[name], strict=True):
+            # a 2.5 % quantile of 400 refits scatters by ~0.13 stderr, 7 % of the
+            # half-width 1.96 stderr; 25 % is > 3 such spreads
+            assert abs(math.log(b) - math.log(p)) < 0.25 * abs(math.log(p) - est), name
+
+
 # ------------------------------------------------------------------ identifiability
 def test_data_far_below_the_first_resonance_are_flagged():
     om = np.linspace(10.0, 40.0, 8)  # w_1 = 121.5 rad/s
@@ -373,6 +387,24 @@ def test_fit_command_prints_estimates_and_writes_the_figure(tmp_path, capsys):
     assert abs(result["kappa"] / PAPER.kappa - 1) < 0.05 and result["converged"]
 
 
+def test_fit_command_on_the_demo_file_rejects_the_theory(capsys):
+    # tests/data/onsets_demo.csv: the periodic model's onsets at the paper's constants
+    # with 1 % noise (the README's data); the continuum theory cannot explain them
+    import pathlib
+
+    from agents.cli import main
+
+    path = pathlib.Path(__file__).parent / "data" / "onsets_demo.csv"
+    om, ga, sg, _ = read_onsets(path)
+    assert om.size == 8 and sg is not None
+    rc = main(["fit", str(path), "--n-beads", "60", "--length", "0.6", "--model",
+               "continuum"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    p_value = float(out.split("p = ")[1].split()[0])
+    assert p_value < 1e-50
+
+
 # ------------------------------------------------------------------ slow
 @pytest.mark.slow
 def test_intervals_cover_the_truth_at_their_level_periodic():
@@ -393,8 +425,9 @@ def test_intervals_cover_the_truth_at_their_level_periodic():
         est.append(np.log([fit.kappa, fit.beta]))
         se.append(np.sqrt(np.diag(fit.log_covariance)))
     lo, hi = binomial_band(0.95, n)  # [0.847, 1]
-    assert np.all((lo <= hits / n) & (hits / n <= hi)), hits / n
     ratio = np.array(est).std(axis=0) / np.array(se).mean(axis=0)
+    print(f"periodic coverage over {n} replicates: {hits / n}, sd / stderr {ratio}")
+    assert np.all((lo <= hits / n) & (hits / n <= hi)), hits / n
     assert np.all(np.abs(ratio - 1) < 3.5 / math.sqrt(2 * n)), ratio
 
 
