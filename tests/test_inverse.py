@@ -73,7 +73,8 @@ def test_implicit_derivatives_obey_the_scaling_law():
                               harmonics=on.orbit.harmonics, stability=False,
                               guess=on).gamma) for s in (1, -1)]
     dlog_omega = (g[0] - g[1]) / (2 * h)
-    assert abs(dlog[0] - (-dlog_omega / 3 - 2 * dlog[1] / 3)) < 1e-6
+    # measured: 9e-11 (the central difference in w0 at h = 1e-5 is good to ~1e-10)
+    assert abs(dlog[0] - (-dlog_omega / 3 - 2 * dlog[1] / 3)) < 1e-8
 
 
 # ------------------------------------------------------------------ recovery
