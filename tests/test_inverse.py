@@ -438,3 +438,21 @@ def test_fit_benchmark_runs():
 
     text = bench_fit(quick=True)
     assert "| implicit | linear |" in text and "True" in text
+
+
+@pytest.mark.slow
+def test_fit_command_with_the_periodic_model_on_the_demo_file(tmp_path, capsys):
+    import json
+    import pathlib
+
+    from agents.cli import main
+
+    path = pathlib.Path(__file__).parent / "data" / "onsets_demo.csv"
+    rc = main(["fit", str(path), "--n-beads", "60", "--length", "0.6", "--out",
+               str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0 and "identifiability: identifiable" in out
+    result = json.loads((tmp_path / "fit.json").read_text())
+    assert abs(result["kappa"] / 2.8e4 - 1) < 3 * result["kappa_stderr"] / 2.8e4
+    assert abs(result["beta"] / 127.0 - 1) < 3 * result["beta_stderr"] / 127.0
+    assert (tmp_path / "fit.png").stat().st_size > 0
