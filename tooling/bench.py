@@ -10,7 +10,6 @@ structure.
 from __future__ import annotations
 
 import math
-import platform
 import time
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.sparse import diags as sparse_diags
 
+from analysis.machine import machine_line
 from shakenv import Column, Drive, linear_response, simulate
 from shakenv.models import Answer, Model
 from shakenv.models.timedomain import kernels as K
@@ -28,17 +28,6 @@ __all__ = ["scipy_run", "ScipyRun", "scipy_response", "bench_sim", "bench_critic
            "SCIPY_METHODS", "shakenv_response"]
 
 SCIPY_METHODS = ("RK45", "DOP853", "Radau", "BDF", "LSODA")
-
-
-def machine_line() -> str:
-    """One line describing this machine (for the README tables)."""
-    import os
-
-    import numba
-
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (f"{platform.processor() or platform.machine()}, {cores} cores, Python "
-            f"{platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}")
 
 
 # --------------------------------------------------------------------------- scipy baseline

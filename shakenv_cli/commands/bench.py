@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "N. env: environment steps per second. periodic: the periodic-orbit "
                        "model's Gamma_c against the time-domain search, its critical curve, "
                        "its cost against N and its work-precision.")
-    p.add_argument("which", choices=["sim", "critical", "work-precision", "env", "periodic"])
+    p.add_argument("which", choices=["sim", "critical", "work-precision", "env", "periodic", "fit"])
     p.add_argument("--quick", action="store_true",
                    help="a reduced run (CI smoke test of the benchmark code)")
     p.add_argument("--out", default="out/bench", help="folder for figures and tables "
@@ -45,6 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
             print(f"\nwrote {args.out}/work_precision_response.png, "
                   f"{args.out}/work_precision_gamma_c.png, {args.out}/scaling.png, "
                   f"{args.out}/work_precision.md")
+        elif args.which == "fit":
+            from analysis.inverse import bench_fit
+
+            print(bench_fit(quick=args.quick))
         elif args.which == "periodic":
             from tooling.bench_periodic import bench_periodic
 

@@ -34,6 +34,7 @@ from shakenv.models.linear import linear_response
 from shakenv.models.periodic import kernels as PK
 
 __all__ = ["PeriodicOrbit", "periodic_orbit", "onset_orbit", "OnsetOrbit", "lowest_supported_omega",
+           "onset_sensitivities",
            "MAX_HARMONICS", "MIN_HARMONICS"]
 
 MIN_HARMONICS = 4
@@ -1338,3 +1339,61 @@ def _amp_column(s: _Solver) -> np.ndarray:
     out = np.zeros((s.n, s.m))
     out[0] = -(s.a[0] * s.cos_tau + s.b[0] * s.dcos)
     return out
+
+
+# --------------------------------------------------------------------------- sensitivities
+def onset_sensitivities(onset: OnsetOrbit) -> tuple[np.ndarray, np.ndarray]:
+    """Derivatives of an onset in (ln kappa, ln beta) by the implicit-function theorem on
+    the bordered onset system at fixed harmonics.
+
+    kappa scales the elastic forces and beta the damping forces of every contact at fixed
+    strains: dF_k / d ln kappa = (2/3) a_k delta_k - (1/3) b_k delta_k' (the static
+    overlaps Xi_k ~ kappa^{-2/3} move with kappa) and dF_k / d ln beta = b_k delta_k'. With
+    the onset's bordered system (collocation equations plus min_t f_top = 0, unknowns the
+    orbit and A0), the derivatives of A0 follow from one solve per parameter
+    (``analysis.inverse`` uses them for its Jacobian).
+
+    One block elimination of the collocation Jacobian with three right-hand sides
+    (dR/dA0, dR/d ln kappa, dR/d ln beta). Returns (d ln Gamma_c / d ln p, shape (2,);
+    dW / d ln p of the onset orbit's bead samples, shape (2, N, M) in m), the second for
+    the first-order prediction of the onset orbit at nearby parameters.
+    """
+    orbit = onset.orbit
+    col = orbit.column
+    amp = onset.amplitude
+    m = 2 * orbit.harmonics + 1
+    s = _Solver(col, orbit.drive.omega, m)
+    w = np.ascontiguousarray(orbit.w[:, 1:].T)
+    if not s.state(w, amp) > 0:
+        raise ValueError("the onset orbit has an open contact")
+    _, tau = s.top_min()
+    n = s.n
+    d_force = np.empty((2, n, m))  # dF_k / d ln p at fixed strains
+    d_force[0] = (2.0 / 3.0) * s.a * s.delta - (1.0 / 3.0) * s.b * s.ddelta
+    d_force[1] = s.b * s.ddelta
+    rhs = np.zeros((3, n, m))
+    rhs[0, 0] = -(s.a[0] * s.cos_tau + s.b[0] * s.dcos)  # dR/dA0
+    for r in range(2):  # R_j = L w_j - F_{j-1} + F_j
+        rhs[r + 1] = -d_force[r]
+        rhs[r + 1, :-1] += d_force[r, 1:]
+    x_store = np.empty((n, m, m))
+    y_store = np.empty((3, n, m))
+    sol = np.empty((3, n, m))
+    PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, rhs, x_store, y_store)
+    PK.back_substitute(x_store, y_store, sol)
+    u = s._top_gradient(tau)  # d f_top(tau) = u . d delta_top; also fills s.weights
+    if n >= 2:
+        g = [float(u @ (sol[r][-2] - sol[r][-1])) for r in range(3)]
+        m_a = 0.0
+    else:  # the table is the top contact's lower side
+        g = [float(-u @ sol[r][0]) for r in range(3)]
+        m_a = float(u @ s.cos_tau)
+    denom = m_a - g[0]  # d(min f_top)/dA0 along the bordered system
+    dlog = np.empty(2)
+    dw = np.empty((2, n, m))
+    for r in range(2):
+        m_p = float(s.weights @ d_force[r, -1])
+        d_amp = -(m_p - g[r + 1]) / denom
+        dlog[r] = d_amp / amp
+        dw[r] = -sol[0] * d_amp - sol[r + 1]  # J dw + R_A dA + R_p dp = 0
+    return dlog, dw
