@@ -514,7 +514,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                           progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0)
         else:
             res = _from_threshold(thr, t0)
-            if not (math.isfinite(res.gamma) and res.gamma <= max_gamma):
+            if res.converged and not res.gamma <= max_gamma:
                 # not an estimate of the onset where the search would give up too
                 res = replace(res, converged=False, message=(
                     f"{res.model} model: Gamma = {res.gamma:.3g} is beyond max_gamma = "

@@ -310,3 +310,30 @@ def test_bad_input_names_the_parameter():
         onset_orbit(PAPER, -5.0)
     with pytest.raises(ValueError, match="geometric"):
         critical_froude(PAPER, 100.0, model="periodic", criterion="geometric")
+
+
+# ------------------------------------------------------------------ folds
+def test_a_fold_of_the_orbits_sets_the_up_sweep_onset_and_the_time_domain_shows_hysteresis():
+    """Weak damping (beta = 10 m²/s, the paper's column otherwise) at 116 rad/s, just below
+    the softened resonance: the branch of orbits from small drives folds at Gamma_F before
+    its top force reaches zero. Two independent methods must agree: the time domain, swept
+    up from the low-response orbit (each run from the state the last one ended in), holds
+    up to the fold and separates beyond it; swept back down it stays on the separating,
+    high-response state well below Gamma_F (hysteresis)."""
+    from analysis.folds import amplitude_folds, sweep_up_down
+
+    col = Column.paper().replace(beta=10.0)
+    br = amplitude_folds(col, 116.0)
+    assert len(br.folds) == 1, (br.fold_values, br.message)
+    g_fold = br.fold_values[0]
+    assert 0.040 < g_fold < 0.050
+    i = br.folds[0]
+    assert br.margin_force[i] > 0.1  # the low branch still holds firmly at its fold
+    grid = np.round(np.arange(0.036, 0.0505, 0.001), 4)
+    hs = sweep_up_down(col, 116.0, grid)
+    # up: the first separating drive is the first grid point beyond the fold (step 0.001)
+    assert hs.onset_up == pytest.approx(grid[grid > g_fold][0])
+    assert all(hs.converged_up[hs.gamma_up < g_fold])
+    # down: separated far below the fold, held again at the bottom of the window
+    assert hs.hysteresis and hs.release_down < g_fold - 0.005
+    assert not hs.separated_down[-1]

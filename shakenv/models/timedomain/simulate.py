@@ -143,6 +143,10 @@ class SimResult:
     decay_rate : float
         The slowest decay rate of the damped linearised column, 1/s
         (``shakenv.linear.slowest_decay_rate``; 0 at beta = 0).
+    final_state : (ndarray, ndarray)
+        (w, v) of the table and beads (N + 1 each, m and m/s) when the run ended, after
+        ``n_steps`` steps of ``dt`` (a whole number of drive periods): pass it as
+        ``simulate(..., state=...)`` to go on from there (a sweep up and down in Gamma).
     """
 
     separated: bool
@@ -176,6 +180,7 @@ class SimResult:
     margin_error: float = math.inf
     margin_tol: float = DEFAULT_MARGIN_TOL
     decay_rate: float = 0.0
+    final_state: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
     t: np.ndarray | None = field(default=None, repr=False)
     w: np.ndarray | None = field(default=None, repr=False)
     v: np.ndarray | None = field(default=None, repr=False)
@@ -311,7 +316,8 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                     criterion: str = "geometric", start: str = "linear",
                     record: int | None = None, transient: float | None = None,
                     max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS,
-                    margin_tol: float = DEFAULT_MARGIN_TOL) -> SimPlan:
+                    margin_tol: float = DEFAULT_MARGIN_TOL,
+                    state: tuple[np.ndarray, np.ndarray] | None = None) -> SimPlan:
     """Validate the options and plan a run (see ``simulate`` for the parameters)."""
     if not isinstance(column, Column):
         raise ParameterTypeError(f"column must be a shakenv.Column, got "
@@ -365,6 +371,10 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
             start_used = "rest"
     elif start == "periodic" and amp > 0:
         start_used, w0, v0, strain = _orbit_start(column, drive)
+    if state is not None:
+        w0, v0 = _check_state(state, n)
+        start_used = "state"
+        strain = float(np.max(np.abs(w0[:-1] - w0[1:]) / column.static_compressions))
     # Contacts stiffen like (1 + strain)^{1/2}; hard landings at large Gamma more so.
     gamma = drive.froude(column.gravity)
     stiffen = math.sqrt(1.0 + min(strain, 20.0)) * (1.0 + 0.5 * min(max(gamma - 1.0, 0.0), 10.0))
@@ -484,6 +494,23 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
 ORBIT_START_RTOL = 1e-4
 
 
+def _check_state(state, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(w, v) of a given initial state: two finite arrays of N + 1 values (table first)."""
+    try:
+        w, v = state
+        w = np.array(w, dtype=np.float64)
+        v = np.array(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError("state must be a pair (w, v) of arrays of N + 1 numbers (m, m/s), "
+                         f"got {type(state).__name__}") from None
+    if w.shape != (n + 1,) or v.shape != (n + 1,):
+        raise ValueError(f"state must hold N + 1 = {n + 1} displacements and velocities, got "
+                         f"shapes {w.shape} and {v.shape}")
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v))):
+        raise ValueError("state must be finite")
+    return w, v
+
+
 def _orbit_start(column: Column, drive: Drive):
     """(start used, w0, v0, max strain) from the periodic orbit of this drive.
 
@@ -528,7 +555,7 @@ _STATUS_TEXT = {K.STATUS_OK: "ok", K.STATUS_NONFINITE: "non-finite state",
 
 
 def _result(plan: SimPlan, diag: np.ndarray, wall: float, retries: int,
-            rec=None) -> SimResult:
+            rec=None, final=None) -> SimResult:
     status = int(diag[K.D_STATUS])
     stiff = float(diag[K.D_STIFF_RATIO])
     damp = float(diag[K.D_DAMP_RATIO])
@@ -573,7 +600,7 @@ def _result(plan: SimPlan, diag: np.ndarray, wall: float, retries: int,
         periods=plan.periods, wall_time=wall, retries=retries, converged=converged,
         convergence=_convergence_text(plan, diag, stable, msg, margin, err, transient),
         margin_error=err, margin_tol=plan.margin_tol, decay_rate=plan.decay_rate,
-        t=t, w=w, v=v, energy=e)
+        t=t, w=w, v=v, energy=e, final_state=final)
 
 
 def _convergence_text(plan: SimPlan, diag: np.ndarray, stable: bool, status: str,
@@ -630,7 +657,7 @@ def _run_plan(plan: SimPlan, retries: int) -> SimResult:
         plan.margin_tol, plan.baseline, ring)
     wall = time.perf_counter() - t0
     rec = (got, rt, rw, rv, re_) if plan.rec_every else None
-    return _result(plan, diag, wall, retries, rec)
+    return _result(plan, diag, wall, retries, rec, (w, v))
 
 
 def _halve(plan: SimPlan) -> SimPlan:
@@ -670,7 +697,8 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
              dt: float | None = None, criterion: str = "geometric", start: str = "linear",
              record: int | None = None, transient: float | None = None,
              max_bead_steps: float = DEFAULT_MAX_BEAD_STEPS,
-             margin_tol: float = DEFAULT_MARGIN_TOL) -> SimResult:
+             margin_tol: float = DEFAULT_MARGIN_TOL,
+             state: tuple[np.ndarray, np.ndarray] | None = None) -> SimResult:
     """Simulate the nonlinear, dissipative bead column under a table drive.
 
     Parameters
@@ -696,6 +724,10 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
     criterion : {"geometric", "force"}
         Separation by the opening of the top overlap (the paper's simulation) or by the
         unclamped top force reaching 0 (the theory's criterion).
+    state : (ndarray, ndarray), optional
+        The initial state (w, v) of the table and beads (N + 1 values each, m and m/s) at
+        drive phase 0, e.g. the ``final_state`` of an earlier run; overrides ``start``
+        (``SimResult.start`` is then "state").
     start : {"linear", "rest", "periodic"}
         Start on the discrete linear steady state (short transient), from the static
         column with the drive ramped smoothly over ``RAMP_PERIODS`` periods (the paper's),
@@ -740,7 +772,7 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
     plan = plan_simulation(column, drive, periods=periods, method=method, dt=dt,
                            criterion=criterion, start=start, record=record,
                            transient=transient, max_bead_steps=max_bead_steps,
-                           margin_tol=margin_tol)
+                           margin_tol=margin_tol, state=state)
     res = _run_plan(plan, 0)
     return _finish(plan, res, _run_plan)
 
