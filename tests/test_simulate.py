@@ -84,7 +84,10 @@ def _same_result(a: SimResult, b: SimResult) -> None:
         if f.name == "wall_time":
             continue
         x, y = getattr(a, f.name), getattr(b, f.name)
-        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        if f.name == "final_state":  # a (w, v) pair of arrays
+            assert x is not None and y is not None, f.name
+            assert all(np.array_equal(p, q) for p, q in zip(x, y, strict=True)), f.name
+        elif isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
             assert x is not None and y is not None, f.name
             assert x.shape == y.shape and np.array_equal(x, y), f.name
         else:

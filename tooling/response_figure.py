@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 
 from analysis.critical import critical_curve
 from analysis.progress import progress_bar
+from analysis.theory import response_minimum
 from shakenv import Column, linear_response
 from shakenv.models.periodic.orbit import orbit_branch
 
@@ -31,7 +32,9 @@ def response_data(progress: bool = False, harmonics: int = 24) -> list[dict]:
     jobs = [(beta, win) for beta, win in PANELS]
     for beta, (lo, hi) in progress_bar(jobs, desc="response branches", enabled=progress):
         col = Column.paper().replace(beta=beta)
-        om = np.linspace(lo, hi, 25)
+        # the minimum of Gamma_c lies near the theory's response minimum
+        w_th = response_minimum(col).omega
+        om = np.linspace(0.92 * w_th, 1.04 * w_th, 7)
         cc = critical_curve(col, om, criterion="force", model="periodic", rtol=1e-4,
                             progress=False)
         g_min = min(c.gamma for c in cc if c.converged)

@@ -842,6 +842,8 @@ def _run_batch_plans(plans: list[SimPlan]) -> list[SimResult]:
     wall = (time.perf_counter() - t0) / b  # amortised per run
     out = []
     for i, p in enumerate(plans):
-        res = _result(p, diag[i], wall, 0)
+        n = p.column.n_beads
+        res = _result(p, diag[i], wall, 0,
+                      final=(w[i, :n + 1].copy(), v[i, :n + 1].copy()))
         out.append(_finish(p, res, _run_plan) if not res.stable else res)
     return out
