@@ -19,10 +19,10 @@ demo: $(STAMP)
 	$(VENV)/bin/shakenv demo --out $(OUT)
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -n auto -m slow
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check shakenv analysis agents tooling shakenv_cli tests examples

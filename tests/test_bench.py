@@ -35,9 +35,12 @@ def test_bench_sim_and_critical_quick():
     sim = bench_sim(quick=True, progress=False)
     rows = [r for r in _table_rows(sim) if len(r) == 6 and r[0] != "method"]
     assert {r[0] for r in rows} >= {"shakenv auto", "shakenv imex", "scipy Radau"}
-    for r in rows:
-        if r[2]:  # a method that reached the target prints its error, which met it
-            assert float(r[2]) <= 1e-3
+    reached = {r[0]: float(r[2]) for r in rows if r[2]}  # "none reached" rows leave it empty
+    # the simulator's own methods reach 1e-3 on this mild scene (the README's full table:
+    # 2e-5 auto, 6e-5 imex, 1e-7 verlet at their first settings), so a regression to
+    # "none reached the target" fails here
+    assert {"shakenv auto", "shakenv imex", "shakenv verlet"} <= set(reached), rows
+    assert all(err <= 1e-3 for err in reached.values()), reached
     crit = bench_critical(quick=True, progress=False)
     rows = [r for r in _table_rows(crit) if len(r) == 7 and r[0] != "search"]
     assert len(rows) == 5

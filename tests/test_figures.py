@@ -14,19 +14,34 @@ from shakenv_cli.main import main
 from tooling import figures, report
 
 
-def test_write_all_figures(tmp_path):
-    paths = figures.write_figures(tmp_path / "figs", progress=False)
-    assert [p.name for p in paths] == [f"{n}.{e}" for n in figures.FIGURES for e in ("png",
-                                                                                      "pdf")]
+def _check_written(paths, names):
+    assert [p.name for p in paths] == [f"{n}.{e}" for n in names for e in ("png", "pdf")]
     for p in paths:
         data = p.read_bytes()
         assert len(data) > 10_000, p  # a real plot, not an empty canvas
         assert data.startswith(b"\x89PNG" if p.suffix == ".png" else b"%PDF"), p
 
 
+def test_write_theory_figures(tmp_path):
+    # the figures drawn from the theory alone (seconds); fig1 and the response figure
+    # solve dense critical curves and orbit branches (minutes): the slow test below
+    names = ["fig2", "fig3", "fig4"]
+    _check_written(figures.write_figures(tmp_path / "figs", names, progress=False), names)
+
+
+@pytest.mark.slow
+def test_write_all_figures(tmp_path):
+    _check_written(figures.write_figures(tmp_path / "figs", progress=False),
+                   list(figures.FIGURES))
+
+
 def test_figure_registry_and_bad_names(tmp_path):
     assert set(figures.FIGURES) >= {"fig2", "fig3", "fig4"}
-    assert all(callable(f) for f in figures.FIGURES.values())
+    # the registry contract (tooling/figures.py): name "x" is drawn by make_x, and each name
+    # is exported; a registry entry pointing at the wrong function fails here
+    for name, make in figures.FIGURES.items():
+        assert make is getattr(figures, f"make_{name}"), name
+        assert f"make_{name}" in figures.__all__, name
     with pytest.raises(ValueError, match="fig9"):
         figures.write_figures(tmp_path, ["fig2", "fig9"], progress=False)
     with pytest.raises(ValueError, match="no figure"):

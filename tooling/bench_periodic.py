@@ -10,6 +10,9 @@ Tables (no timed asserts; every ratio against a baseline measured in the same pr
 3. Gamma_c against N (10 .. 10^4) at 120 rad/s, with the fitted exponent of cost ~ N^p.
 4. Work-precision of Gamma_c (force): the periodic model at fixed harmonics H, the
    time-domain search at several time steps.
+5. The geometric criterion's time-domain search started from the linear steady state
+   (the default) and from the periodic orbit (``start="periodic"``): simulated and wall
+   time per Gamma_c, and the two answers' difference.
 """
 
 from __future__ import annotations
@@ -114,6 +117,29 @@ def _work_precision(col: Column, ref: float, quick: bool) -> list[str]:
     return lines
 
 
+START_SCENES = [(60, 127.0, 120.0), (60, 127.0, 50.0), (60, 10.0, 120.0), (30, 500.0, 100.0)]
+
+
+def _start_table(quick: bool) -> list[str]:
+    lines = ["| N | beta (m^2/s) | w0 (rad/s) | Gamma_c (linear start) | Gamma_c (periodic start) "
+             "| simulated time (s): linear / periodic | wall time (s): linear / periodic |",
+             "|---:|---:|---:|---:|---:|---:|---:|"]
+    for n, beta, omega in (START_SCENES[:1] if quick else START_SCENES):
+        col = Column.paper(n).replace(beta=beta)
+        runs = {}
+        for start in ("linear", "periodic"):
+            opts = {"start": start}
+            critical_froude(col, omega, rtol=1e-2, criterion="geometric", model="timedomain",
+                            sim_options=opts)  # JIT warm-up of this path
+            runs[start] = critical_froude(col, omega, rtol=1e-3, criterion="geometric",
+                                          model="timedomain", sim_options=opts)
+        a, b = runs["linear"], runs["periodic"]
+        lines.append(f"| {n} | {beta:g} | {omega:g} | {a.gamma:.5f} | {b.gamma:.5f} | "
+                     f"{a.simulated_time:.2f} / {b.simulated_time:.2f} | "
+                     f"{a.wall_time:.3f} / {b.wall_time:.3f} |")
+    return lines
+
+
 def bench_periodic(quick: bool = False) -> str:
     """All tables as markdown (``quick``: reduced sizes for the test suite)."""
     col = Column.paper()
@@ -126,4 +152,7 @@ def bench_periodic(quick: bool = False) -> str:
     out += _scaling_table(quick)
     out += ["", "(4) Work-precision of Gamma_c (force), paper's scene, w0 = 120 rad/s:", ""]
     out += _work_precision(col, ref, quick)
+    out += ["", "(5) The geometric criterion (time-domain search, rtol 1e-3) from the linear "
+            "steady state and from the periodic orbit:", ""]
+    out += _start_table(quick)
     return "\n".join(out)
