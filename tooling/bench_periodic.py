@@ -6,7 +6,9 @@ Tables (no timed asserts; every ratio against a baseline measured in the same pr
    several rtol against the time-domain search (brent on ``shakenv.simulate``'s margin),
    errors against a periodic reference at rtol 1e-10 that the time-domain search
    confirms to its own accuracy.
-2. The critical curve at 200 frequencies over 5-400 rad/s by continuation in w0.
+2. The critical curve at 200 frequencies over 40-400 rad/s by continuation in w0 (below
+   40 rad/s an onset orbit needs 140-200 harmonics and seconds to a minute each: the
+   time domain's range, see the README).
 3. Gamma_c against N (10 .. 10^4) at 120 rad/s, with the fitted exponent of cost ~ N^p.
 4. Work-precision of Gamma_c (force): the periodic model at fixed harmonics H, the
    time-domain search at several time steps.
@@ -32,6 +34,7 @@ from tooling.bench import machine_line
 __all__ = ["bench_periodic"]
 
 OMEGA = 120.0
+CURVE_FROM = 40.0  # rad/s: the lowest frequency of the critical-curve table
 
 
 def _best(fn, repeat: int):
@@ -66,7 +69,7 @@ def _speed_table(col: Column, quick: bool) -> tuple[list[str], float]:
 
 def _curve_table(col: Column, quick: bool) -> list[str]:
     n = 40 if quick else 200
-    om = np.geomspace(5.0, 400.0, n)
+    om = np.geomspace(CURVE_FROM, 400.0, n)
     t0 = time.perf_counter()
     res = critical_curve(col, om, criterion="force", model="periodic", rtol=1e-4,
                          progress=False)
@@ -74,7 +77,7 @@ def _curve_table(col: Column, quick: bool) -> list[str]:
     ok = sum(r.converged for r in res)
     i = int(np.argmin([r.gamma if r.converged else np.inf for r in res]))
     return [f"Critical curve (force criterion, periodic model, rtol 1e-4): {n} frequencies "
-            f"over 5-400 rad/s (log-spaced) in {wall:.2f} s by continuation in w0; "
+            f"over {CURVE_FROM:g}-400 rad/s (log-spaced) in {wall:.2f} s by continuation in w0; "
             f"{ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
             f"{res[i].omega:.1f} rad/s."]
 

@@ -4,7 +4,7 @@ R^{-1}_el (theory, beta = 0, dash-dotted), R^{-1}_sa (simulated response at A0 =
 circles), R^{-1}_theo (dissipative theory, beta = 127 m²/s, full line), Gamma_c(w0) (direct
 simulation with the paper's bisection, geometric criterion, dashed), the discrete linear
 model (N = 60), and Gamma_c(w0) of the periodic-orbit model (force criterion, continued in
-w0 over a dense grid, full line).
+w0 over a dense grid from 40 rad/s, full line).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from shakenv.models.continuum import inverse_response
 __all__ = ["fig1_data", "make_fig1"]
 
 OMEGA_RANGE = (2.0, 250.0)
+PERIODIC_FROM = 40.0  # rad/s, lowest frequency of the periodic model's curve
 
 
 def fig1_data(n_points: int = 25, n_gamma: int = 48, progress: bool = False) -> dict:
@@ -30,7 +31,10 @@ def fig1_data(n_points: int = 25, n_gamma: int = 48, progress: bool = False) -> 
     r_sa = np.array([simulate(col, Drive(1e-5, om)).inverse_response for om in w_sa])
     w_gc = np.linspace(10.0, OMEGA_RANGE[1], n_gamma)
     crit = critical_curve(col, w_gc, search="bisect", model="timedomain", progress=progress)
-    w_po = np.linspace(15.0, OMEGA_RANGE[1], 4 * n_gamma)
+    # the periodic curve starts at 40 rad/s: below it the onset orbit is weightless at the
+    # top once a cycle and needs H = 140-200 harmonics (one onset 3-6 s at 30-40 rad/s,
+    # 36-72 s at 15-20 rad/s on 2 cores); the time-domain curve covers that range
+    w_po = np.linspace(PERIODIC_FROM, OMEGA_RANGE[1], 4 * n_gamma)
     po = critical_curve(col, w_po, criterion="force", model="periodic", rtol=1e-5,
                         progress=progress)
     ok = np.array([c.converged for c in po])

@@ -17,8 +17,10 @@ from shakenv.models.base import Answer, Model, Threshold, check_criterion
 from shakenv.models.linear import linear_response
 from shakenv.models.periodic.orbit import (
     HOLD_TOLERANCE,
+    MAX_HARMONICS,
     MAX_WORKSPACE,
     default_harmonics,
+    lowest_frequency,
     lowest_supported_omega,
     onset_orbit,
     periodic_orbit,
@@ -66,6 +68,12 @@ class PeriodicModel(Model):
     #: (a few Newton steps on two levels of harmonics), for ``cost_estimate``
     ELIMINATION_FLOPS = 5e9
     ELIMINATIONS = 12
+    #: an onset (``threshold=True``) is solved where the top of the column is weightless
+    #: once a cycle, and its spectrum is far broader than the first guess: measured on the
+    #: paper's column, H ~ 13 at 120 rad/s, 50-90 at 20-28 rad/s (rtol 1e-3) and H w0 / w_1
+    #: ~ 24 at rtol 1e-5, with 9-11 eliminations at 120 rad/s and 18-36 below 30 rad/s
+    ONSET_HARMONICS_PER_W1 = 16.0
+    ONSET_ELIMINATIONS = 20
 
     def check_options(self, options):
         check_positive("rtol", options["rtol"])
@@ -92,13 +100,19 @@ class PeriodicModel(Model):
 
     def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
         """~ELIMINATIONS block eliminations of 4.7 N M³ flops, M from the first guess of
-        the harmonics and one level above it."""
-        if self.config["harmonics"] == "auto":
-            h = default_harmonics(column, max(omega, lowest_supported_omega(column)))
-        else:
+        the harmonics and one level above it; for an onset, ONSET_ELIMINATIONS at the
+        onset orbit's measured breadth, H ~ ONSET_HARMONICS_PER_W1 w_1 / w0."""
+        w = max(omega, lowest_supported_omega(column))
+        if self.config["harmonics"] != "auto":
             h = int(self.config["harmonics"])
-        m = 2 * math.ceil(1.5 * h) + 1
-        return 1e-3 + self.ELIMINATIONS * 4.7 * column.n_beads * m**3 / self.ELIMINATION_FLOPS
+        elif threshold:
+            h = min(MAX_HARMONICS, max(default_harmonics(column, w), math.ceil(
+                self.ONSET_HARMONICS_PER_W1 * lowest_frequency(column) / w)))
+        else:
+            h = default_harmonics(column, w)
+        m = 2 * math.ceil(1.5 * h) + 1 if not threshold else 2 * h + 1
+        count = self.ONSET_ELIMINATIONS if threshold else self.ELIMINATIONS
+        return 1e-3 + count * 4.7 * column.n_beads * m**3 / self.ELIMINATION_FLOPS
 
     def _orbit(self, column: Column, drive: Drive):
         c = self.config

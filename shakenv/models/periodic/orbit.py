@@ -55,7 +55,7 @@ HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
 
 # --------------------------------------------------------------------------- helpers
 @lru_cache(maxsize=512)
-def _lowest_frequency(column: Column) -> float:
+def lowest_frequency(column: Column) -> float:
     """Lowest eigenfrequency w_1 (rad/s) of the linearised discrete column."""
     s = column.linear_stiffnesses
     diag = s + np.append(s[1:], 0.0)
@@ -79,7 +79,7 @@ def _grid(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def default_harmonics(column: Column, omega: float) -> int:
     """First guess of H: the harmonics up to about twice the first resonance, at least 8."""
-    w1 = _lowest_frequency(column)
+    w1 = lowest_frequency(column)
     return int(min(max(8, math.ceil(2.0 * w1 / omega)), MAX_HARMONICS))
 
 
@@ -576,7 +576,7 @@ def _check_rtol(rtol) -> float:
 def lowest_supported_omega(column: Column) -> float:
     """Lowest drive frequency (rad/s) for which harmonics="auto" starts within
     ``MAX_HARMONICS``: 2 w_1 / MAX_HARMONICS."""
-    return 2.0 * _lowest_frequency(column) / MAX_HARMONICS
+    return 2.0 * lowest_frequency(column) / MAX_HARMONICS
 
 
 def _check_frequency(column: Column, omega: float, harmonics) -> None:
@@ -586,7 +586,7 @@ def _check_frequency(column: Column, omega: float, harmonics) -> None:
             raise ValueError(
                 f"omega = {omega:.6g} rad/s is below the periodic model's range: omega must "
                 f"be >= 2 w_1 / MAX_HARMONICS = {lowest:.4g} rad/s for this column "
-                f"(w_1 = {_lowest_frequency(column):.4g} rad/s; slower drives excite more "
+                f"(w_1 = {lowest_frequency(column):.4g} rad/s; slower drives excite more "
                 f"than {MAX_HARMONICS} harmonics); use the time-domain model "
                 "(shakenv.simulate)")
 
@@ -719,7 +719,7 @@ def _tangent_steps(sol: _Solution) -> int:
     period of the lowest mode (where multipliers can approach 1: error < 1e-4 there against
     the exact multipliers of the linear column), >= 64."""
     s = sol.solver
-    w1 = _lowest_frequency(s.column)
+    w1 = lowest_frequency(s.column)
     return int(max(8 * ((s.m - 1) // 2), math.ceil(64 * w1 / s.omega), 64))
 
 

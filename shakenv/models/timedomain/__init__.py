@@ -40,6 +40,10 @@ class TimeDomainModel(Model):
     #: ``cost_estimate``
     BEAD_STEPS_PER_SECOND = 3e7
     RUNS_PER_SEARCH = 9
+    #: the planned ``n_steps`` is the run's budget; the adaptive transient stops once the
+    #: margin has converged, after 3-7 % of it (measured: force search, rtol 1e-3, paper's
+    #: column, 15-120 rad/s)
+    BUDGET_USED = 0.06
 
     def check_options(self, options):
         from shakenv.models.timedomain.simulate import check_options
@@ -80,7 +84,8 @@ class TimeDomainModel(Model):
         except ValueError:
             return math.inf
         runs = self.RUNS_PER_SEARCH if threshold else 1
-        return runs * plan.n_steps * column.n_beads / self.BEAD_STEPS_PER_SECOND
+        return (runs * self.BUDGET_USED * plan.n_steps * column.n_beads
+                / self.BEAD_STEPS_PER_SECOND)
 
     def error_bound(self, column, omega, criterion="force", rtol=1e-3) -> float:
         return 0.0  # the reference physics: the search on it meets rtol itself
