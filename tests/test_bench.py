@@ -45,3 +45,22 @@ def test_bench_sim_and_critical_quick():
     rows = [r for r in _table_rows(crit) if len(r) == 7 and r[0] != "search"]
     assert len(rows) == 5
     assert all(math.isfinite(float(r[3])) for r in rows)
+
+
+def test_bench_periodic_quick(tmp_path):
+    from tooling.bench_periodic import bench_periodic
+
+    report = bench_periodic(quick=True, out_dir=tmp_path)
+    assert (tmp_path / "work_precision_gamma_c_force.png").stat().st_size > 1000
+    speed = [r for r in _table_rows(report) if len(r) == 6 and r[0] != "model"]
+    # the periodic rows meet their own rtol against the rtol-1e-10 reference (the
+    # truncation estimate is checked in tests/test_periodic.py; here: the table reports it)
+    periodic = [r for r in speed if r[0].startswith("periodic")]
+    assert len(periodic) == 4
+    assert all(float(r[3]) <= float(r[1]) for r in periodic), periodic
+    # the time-domain search at rtol 1e-5 agrees with the periodic reference to its own
+    # accuracy (bracket 1e-5 plus its O(dt²) error, ~6e-6 at the auto step: table 4)
+    td = next(r for r in speed if r[0].startswith("time-domain"))
+    assert float(td[3]) <= 3e-5
+    # the quick curve: 40 frequencies over 40-400 rad/s, every onset converged
+    assert re.search(r"40 frequencies .* 40/40 converged", report), report

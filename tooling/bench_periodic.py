@@ -100,13 +100,16 @@ def _scaling_table(quick: bool) -> list[str]:
     return lines
 
 
-def _work_precision(col: Column, ref: float, quick: bool) -> list[str]:
+def _work_precision(col: Column, ref: float, quick: bool) -> tuple[list[str], list]:
+    from tooling.workprecision import WorkPoint
+
     lines = ["| method | setting | relative error | wall time (s) | eliminations / runs |",
              "|---|---|---:|---:|---:|"]
+    points = []
     for h in ((6, 12, 24) if quick else (6, 8, 12, 16, 24, 32, 48)):
         r, wall = _best(lambda h=h: onset_orbit(col, OMEGA, harmonics=h, stability=False), 3)
-        lines.append(f"| periodic | H = {h} | {abs(r.gamma / ref - 1):.1e} | {wall:.4f} | "
-                     f"{r.factorizations} |")
+        points.append(WorkPoint("gamma_c_force", "periodic (setting: H)", f"H = {h}",
+                                abs(r.gamma / ref - 1), wall, r.factorizations))
     lim = stability_limits(col)["elastic"]
     dt_auto = plan_simulation(col, Drive(1e-5, OMEGA)).dt
     for f in ((1.0,) if quick else (1.0, 0.5, 0.25)):
@@ -115,9 +118,13 @@ def _work_precision(col: Column, ref: float, quick: bool) -> list[str]:
             continue
         r = critical_froude(col, OMEGA, rtol=1e-6, criterion="force", model="timedomain",
                             sim_options={"dt": dt})
-        lines.append(f"| time-domain search | dt = {dt:.2e} s | {abs(r.gamma / ref - 1):.1e} | "
-                     f"{r.wall_time:.3f} | {r.n_simulations} |")
-    return lines
+        points.append(WorkPoint("gamma_c_force", "time-domain search (setting: dt)",
+                                f"dt = {dt:.2e} s", abs(r.gamma / ref - 1), r.wall_time,
+                                r.n_simulations))
+    for p in points:
+        lines.append(f"| {p.method.split(' (')[0]} | {p.setting} | {p.error:.1e} | "
+                     f"{p.wall_time:.4f} | {p.cost} |")
+    return lines, points
 
 
 START_SCENES = [(60, 127.0, 120.0), (60, 127.0, 50.0), (60, 10.0, 120.0), (30, 500.0, 100.0)]
@@ -143,8 +150,9 @@ def _start_table(quick: bool) -> list[str]:
     return lines
 
 
-def bench_periodic(quick: bool = False) -> str:
-    """All tables as markdown (``quick``: reduced sizes for the test suite)."""
+def bench_periodic(quick: bool = False, out_dir=None) -> str:
+    """All tables as markdown (``quick``: reduced sizes for the test suite); with
+    ``out_dir``, table (4) is also drawn as ``work_precision_gamma_c_force.png`` there."""
     col = Column.paper()
     speed, ref = _speed_table(col, quick)
     out = [f"Machine: {machine_line()}", "",
@@ -154,7 +162,18 @@ def bench_periodic(quick: bool = False) -> str:
             "(3) Gamma_c (force, rtol 1e-4, periodic) against N, w0 = 120 rad/s:", ""]
     out += _scaling_table(quick)
     out += ["", "(4) Work-precision of Gamma_c (force), paper's scene, w0 = 120 rad/s:", ""]
-    out += _work_precision(col, ref, quick)
+    wp_lines, wp_points = _work_precision(col, ref, quick)
+    out += wp_lines
+    if out_dir is not None:
+        from pathlib import Path
+
+        from tooling.workprecision import plot_work_precision
+
+        path = Path(out_dir) / "work_precision_gamma_c_force.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        plot_work_precision(wp_points, "Gamma_c (force criterion), paper's scene, "
+                            "w0 = 120 rad/s", path)
+        out += ["", f"(figure: {path})"]
     out += ["", "(5) The geometric criterion (time-domain search, rtol 1e-3) from the linear "
             "steady state and from the periodic orbit:", ""]
     out += _start_table(quick)

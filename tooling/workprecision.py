@@ -35,7 +35,7 @@ from tooling.bench import (
     shakenv_response,
 )
 
-__all__ = ["WorkPoint", "work_precision", "scaling", "write_report"]
+__all__ = ["WorkPoint", "plot_work_precision", "work_precision", "scaling", "write_report"]
 
 OMEGA = 120.0
 
@@ -206,7 +206,8 @@ def scaling(quick: bool = False, progress: bool = True) -> tuple[list[dict], dic
     return rows, fits
 
 
-def _plot(points: list[WorkPoint], title: str, path: Path) -> None:
+def plot_work_precision(points: list[WorkPoint], title: str, path: Path) -> None:
+    """Error against wall time, one line per method (log-log), saved as ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,9 +245,10 @@ def write_report(out_dir: str | Path, quick: bool = False, progress: bool = True
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pa, pb, g_ref, g_conv = work_precision(quick, progress)
-    _plot(pa, "R^-1 at small amplitude, paper's scene, w0 = 120 rad/s",
-          out / "work_precision_response.png")
-    _plot(pb, "Gamma_c, paper's scene, w0 = 120 rad/s", out / "work_precision_gamma_c.png")
+    plot_work_precision(pa, "R^-1 at small amplitude, paper's scene, w0 = 120 rad/s",
+                        out / "work_precision_response.png")
+    plot_work_precision(pb, "Gamma_c (geometric), paper's scene, w0 = 120 rad/s",
+                        out / "work_precision_gamma_c.png")
     lines = [f"Machine: {machine_line()}", "",
              "(a) R^-1 at A0 = 1e-8 m; reference: discrete linear model (exact limit).", ""]
     lines += _table(pa)

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true",
                    help="a reduced run (CI smoke test of the benchmark code)")
     p.add_argument("--out", default="out/bench", help="folder for figures and tables "
-                   "(work-precision; default out/bench)")
+                   "(work-precision, periodic; default out/bench)")
     p.add_argument("--omega", type=float, default=120.0,
                    help="drive frequency for 'critical' in rad/s (default 120)")
 
@@ -52,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         elif args.which == "periodic":
             from tooling.bench_periodic import bench_periodic
 
-            print(bench_periodic(quick=args.quick))
+            check_output_dir(args.out)
+            print(bench_periodic(quick=args.quick, out_dir=args.out))
         else:
             from tooling.bench_env import bench_env
 
