@@ -46,7 +46,7 @@ import scipy.optimize as so
 import scipy.special as sp
 
 from shakenv.column import Column
-from shakenv.models.continuum import _abs_scaled_bessel
+from shakenv.models.continuum import abs_scaled_bessel
 from shakenv.models.continuum import inverse_response as _continuum_inverse_response
 from shakenv.models.linear import check_omega
 
@@ -235,7 +235,7 @@ def inverse_response_elastic(column: Column, omega: ArrayLike) -> ArrayLike:
     big_omega = (column.length**5 / (column.gravity * column.kappa**2)) ** (1.0 / 6.0) * w
     # (6/25)^{1/5} Omega^{2/5} = ((2/5) sqrt(6) Omega / 2)^{2/5}: the same scaled Bessel
     # function as the continuum formula, evaluated without overflow or NaN at any w
-    out = _GAMMA_35 * _abs_scaled_bessel(_ELASTIC_ARG * big_omega + 0j)
+    out = _GAMMA_35 * abs_scaled_bessel(_ELASTIC_ARG * big_omega + 0j)
     out = np.where(w == 0, 1.0, out)
     return _wrap(out, scalar)
 

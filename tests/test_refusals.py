@@ -18,7 +18,7 @@ import pytest
 from analysis import theory
 from analysis.critical import critical_froude
 from analysis.sweep import StoreLockedError, SweepSpec, run_sweep
-from analysis.sweep.store import _store_lock
+from analysis.sweep.store import store_lock
 from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
 from shakenv.column import ParameterTypeError
 from shakenv.models.continuum import inverse_response as continuum_inverse_response
@@ -338,7 +338,7 @@ def test_lock_is_taken_on_the_resolved_path(tmp_path):
     link = tmp_path / "link.sqlite"
     os.symlink(real, link)
     owner = {"pid": 4242, "host": "elsewhere", "run_id": "x", "started_at": "now"}
-    with _store_lock(real.resolve(), owner):
+    with store_lock(real.resolve(), owner):
         with pytest.raises(StoreLockedError, match="pid 4242"):
             run_sweep(spec, link, executor="serial", progress=False)
     s = run_sweep(SweepSpec(omega=[100.0, 200.0, 300.0], model="continuum"), link,

@@ -34,7 +34,7 @@ from analysis.sweep import (
     point_id,
     run_sweep,
 )
-from analysis.sweep.store import _store_lock
+from analysis.sweep.store import store_lock
 from shakenv_cli.commands.sweep import register as add_cmd_sweep
 from tooling.sweep_figures import omega_max_from_sweep, sweep_figures
 
@@ -220,7 +220,7 @@ def test_concurrent_writer_is_refused(tmp_path):
     store = tmp_path / "s.sqlite"
     spec = SweepSpec(omega=[100.0], model="continuum")
     owner = {"pid": 4242, "host": "elsewhere", "run_id": "r0", "started_at": "t0"}
-    with _store_lock(store, owner):
+    with store_lock(store, owner):
         with pytest.raises(StoreLockedError, match=r"pid 4242 on host elsewhere"):
             run_sweep(spec, store, executor="serial", progress=False)
     assert not store.exists()  # refused before the store was opened

@@ -9,7 +9,7 @@ import logging
 from collections.abc import Iterator
 
 import shakenv
-from analysis.sweep.point import _compute, _now
+from analysis.sweep.point import compute_point, utc_now
 
 EXECUTORS = ("auto", "serial", "dask")
 
@@ -20,7 +20,7 @@ def _have_dask() -> bool:
     return importlib.util.find_spec("distributed") is not None
 
 
-def _choose_executor(executor: str, scheduler: str | None, model: str) -> str:
+def choose_executor(executor: str, scheduler: str | None, model: str) -> str:
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
     if executor == "dask" or (executor == "auto" and scheduler is not None):
@@ -36,13 +36,13 @@ def _choose_executor(executor: str, scheduler: str | None, model: str) -> str:
     return "dask" if _have_dask() and not cheap else "serial"
 
 
-def _run_serial(todo: list[tuple[str, dict]]) -> Iterator[tuple[str, dict]]:
+def run_serial(todo: list[tuple[str, dict]]) -> Iterator[tuple[str, dict]]:
     for pid, params in todo:
-        yield pid, _compute(params)
+        yield pid, compute_point(params)
 
 
 @contextlib.contextmanager
-def _dask_client(scheduler: str | None, n_workers: int):
+def dask_client(scheduler: str | None, n_workers: int):
     import distributed
 
     if scheduler is not None:
@@ -57,13 +57,13 @@ def _dask_client(scheduler: str | None, n_workers: int):
         yield client
 
 
-def _run_dask(client, todo: list[tuple[str, dict]], run_id: str
+def run_dask(client, todo: list[tuple[str, dict]], run_id: str
               ) -> Iterator[tuple[str, dict]]:
     import distributed
 
     # the run id in the key keeps a resumed run's tasks apart from a dead run's on a
     # long-lived scheduler
-    futs = {client.submit(_compute, params, key=f"critical_froude-{pid}-{run_id[:8]}"):
+    futs = {client.submit(compute_point, params, key=f"critical_froude-{pid}-{run_id[:8]}"):
             (pid, params) for pid, params in todo}
     try:
         for fut in distributed.as_completed(list(futs)):
@@ -74,7 +74,7 @@ def _run_dask(client, todo: list[tuple[str, dict]], run_id: str
                 row = {k: v for k, v in params.items() if k != "sim_options"}
                 row.update(sim_options=json.dumps(params["sim_options"], sort_keys=True),
                            status="error", error=f"{type(exc).__name__}: {exc}",
-                           version=shakenv.__version__, finished_at=_now())
+                           version=shakenv.__version__, finished_at=utc_now())
             yield pid, row
     finally:
         client.cancel([f for f in futs if not f.done()])

@@ -15,11 +15,11 @@ from shakenv import Column
 
 
 # --------------------------------------------------------------------------- one point
-def _now() -> str:
+def utc_now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
-def _compute(params: dict[str, Any]) -> dict[str, Any]:
+def compute_point(params: dict[str, Any]) -> dict[str, Any]:
     """Run one point (on a worker); never raises for a failing search: returns its row."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {k: v for k, v in params.items() if k != "sim_options"}
@@ -43,7 +43,7 @@ def _compute(params: dict[str, Any]) -> dict[str, Any]:
         row["status"] = "error"
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["version"] = shakenv.__version__
-    row["finished_at"] = _now()
+    row["finished_at"] = utc_now()
     row["task_wall_time"] = time.perf_counter() - t0
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import shakenv
 from analysis.progress import progress_bar
-from analysis.sweep.executors import _choose_executor, _dask_client, _run_dask, _run_serial
-from analysis.sweep.point import _now
+from analysis.sweep.executors import choose_executor, dask_client, run_dask, run_serial
+from analysis.sweep.point import utc_now
 from analysis.sweep.spec import SweepSpec
-from analysis.sweep.store import _connect, _store_lock, _write_row, check_store
+from analysis.sweep.store import check_store, connect, store_lock, write_row
 from shakenv.column import check_int
 
 
@@ -100,15 +100,15 @@ def run_sweep(spec: SweepSpec, store: str | os.PathLike, *, executor: str = "aut
     if not isinstance(spec, SweepSpec):
         raise ValueError(f"spec must be a SweepSpec, got {type(spec).__name__}")
     n_workers = check_int("n_workers", n_workers, minimum=1, maximum=1024)
-    used = _choose_executor(executor, scheduler, spec.model)
+    used = choose_executor(executor, scheduler, spec.model)
     # the resolved path: a symlink to a running store must meet that store's lock
     path = check_store(store, must_exist=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     run_id = uuid.uuid4().hex
     host, pid_ = socket.gethostname(), os.getpid()
-    started = _now()
+    started = utc_now()
     owner = {"pid": pid_, "host": host, "run_id": run_id, "started_at": started}
-    with _store_lock(path, owner), contextlib.closing(_connect(check_store(
+    with store_lock(path, owner), contextlib.closing(connect(check_store(
             path, must_exist=False))) as con:
         # we hold the lock: any run still marked running was killed
         con.execute("update runs set state = 'killed' where state = 'running'")
@@ -131,15 +131,15 @@ def run_sweep(spec: SweepSpec, store: str | os.PathLike, *, executor: str = "aut
         try:
             with contextlib.ExitStack() as stack:
                 if used == "dask" and todo:
-                    client = stack.enter_context(_dask_client(scheduler, n_workers))
+                    client = stack.enter_context(dask_client(scheduler, n_workers))
                     link = client.dashboard_link
                     hint = "" if importlib.util.find_spec("bokeh") else " (its pages need bokeh)"
                     print(f"dask dashboard: {link}{hint}", file=sys.stderr)
-                    results = _run_dask(client, todo, run_id)
+                    results = run_dask(client, todo, run_id)
                 else:
-                    results = _run_serial(todo)
+                    results = run_serial(todo)
                 for pid, row in results:
-                    _write_row(con, pid, row, run_id)
+                    write_row(con, pid, row, run_id)
                     counts[row["status"]] += 1
                     bar.set_postfix(ok=counts["ok"], error=counts["error"], refresh=False)
                     bar.update(1)
@@ -149,7 +149,7 @@ def run_sweep(spec: SweepSpec, store: str | os.PathLike, *, executor: str = "aut
             wall = time.perf_counter() - t0
             con.execute("update runs set state = ?, finished_at = ?, n_computed = ?, n_ok = ?, "
                         "n_error = ?, wall_time = ? where run_id = ?",
-                        (state, _now(), sum(counts.values()), counts["ok"], counts["error"],
+                        (state, utc_now(), sum(counts.values()), counts["ok"], counts["error"],
                          wall, run_id))
     return SweepSummary(store=path, run_id=run_id, executor=used, n_points=len(ids),
                         n_skipped=n_skipped, n_computed=sum(counts.values()),

@@ -108,7 +108,7 @@ def check_store(path: str | os.PathLike, *, must_exist: bool = True) -> Path:
     return real
 
 
-def _connect(path: Path) -> sqlite3.Connection:
+def connect(path: Path) -> sqlite3.Connection:
     """Open (create) the store for writing; the caller has run ``check_store`` on it."""
     con = sqlite3.connect(path, timeout=30.0, isolation_level=None)
     con.execute("PRAGMA journal_mode=WAL")
@@ -125,13 +125,13 @@ def _connect(path: Path) -> sqlite3.Connection:
     return con
 
 
-def _write_row(con: sqlite3.Connection, pid: str, row: Mapping[str, Any], run_id: str) -> None:
+def write_row(con: sqlite3.Connection, pid: str, row: Mapping[str, Any], run_id: str) -> None:
     vals = {**row, "point_id": pid, "run_id": run_id, "attempts": 1}
     con.execute(_UPSERT, [vals.get(c) for c in _COLS])  # autocommit: one transaction
 
 
 @contextlib.contextmanager
-def _store_lock(path: Path, owner: Mapping[str, Any]) -> Iterator[None]:
+def store_lock(path: Path, owner: Mapping[str, Any]) -> Iterator[None]:
     """Hold an exclusive flock on ``<store>.lock``; refuse (StoreLockedError) if held."""
     lock_path = path.with_name(path.name + ".lock")
     if fcntl is None:  # pragma: no cover - not POSIX

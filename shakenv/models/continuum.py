@@ -42,7 +42,7 @@ def inverse_response(column: Column, omega):
     float or ndarray (shape of ``omega``)
     """
     om = check_omega(omega)
-    val = gamma_fn(0.6) * _abs_scaled_bessel(bessel_argument(column, om))
+    val = gamma_fn(0.6) * abs_scaled_bessel(bessel_argument(column, om))
     return float(val) if np.ndim(val) == 0 else val
 
 
@@ -59,7 +59,7 @@ def bessel_argument(column: Column, omega) -> np.ndarray:
     return np.where(om == 0.0, 0j, y)
 
 
-def _abs_scaled_bessel(y: np.ndarray) -> np.ndarray:
+def abs_scaled_bessel(y: np.ndarray) -> np.ndarray:
     """|(y/2)^{2/5} J_{-2/5}(y)| without overflow, underflow or cancellation.
 
     Small |y|: the series to (y/2)^6 (its first neglected term is < 1e-19 at |y| < 1e-3), so
