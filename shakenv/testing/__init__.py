@@ -164,7 +164,7 @@ def assert_onset_close(actual, column: Column, omega: float | None = None, *,
     rtol, atol : float
         Pass if |actual - reference| <= atol + rtol |reference| (dimensionless, >= 0).
         The linear models leave out the Hertz nonlinearity (tens of per cent near a
-        resonance, physics.md section 5): against them choose rtol above their a-priori
+        resonance, docs/physics.md sections 4 and 7): against them choose rtol above their a-priori
         bound, which a failure message quotes.
     reference : float or result, optional
         A reference onset computed elsewhere (e.g. the time-domain search of
