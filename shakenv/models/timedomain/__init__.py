@@ -41,8 +41,8 @@ class TimeDomainModel(Model):
     BEAD_STEPS_PER_SECOND = 3e7
     RUNS_PER_SEARCH = 9
     #: the planned ``n_steps`` is the run's budget; the adaptive transient stops once the
-    #: margin has converged, after 3-7 % of it (measured: force search, rtol 1e-3, paper's
-    #: column, 15-120 rad/s)
+    #: margin has converged, well before it: measured wall time over the estimate without
+    #: this factor, 0.03-0.07 (force search, rtol 1e-3, paper's column, 15-120 rad/s)
     BUDGET_USED = 0.06
 
     def check_options(self, options):
