@@ -21,17 +21,23 @@ import numpy as np
 import pytest
 
 import shakenv.env  # noqa: F401  (registers shakenv/BeadColumn-v0)
-from shakenv import Column, Drive, linear_response, simulate
+from agents.baselines import DriveSpace
+from shakenv import Column, Drive, periodic_orbit
 from shakenv.env import ENV_ID, BeadColumnEnv, ColumnDistribution, register_envs
 from shakenv.env.vector import BeadColumnVectorEnv, make_sb3_vec_env
-from shakenv.models.continuum import inverse_response
+from shakenv.models import AutoModel
+from shakenv.models.periodic.orbit import onset_orbit
 
 matplotlib.use("Agg")
 
 SMALL = Column.paper(20)
-FAST = {"column": SMALL, "omega_range": (30.0, 500.0)}
+# the linear-model tests below do their arithmetic on this box
+BOX = {"gamma_range": (0.05, 3.0), "omega_range": (30.0, 500.0)}
+FAST = {"column": SMALL, **BOX}
 # a distribution of small columns: the seeded draw is part of every rollout
-FAST_DIST = {"column_distribution": {"n_beads": (10, 30)}, "omega_range": (30.0, 500.0)}
+FAST_DIST = {"column_distribution": {"n_beads": (10, 30)}, **BOX}
+# the cheap models for tests of the API contract (the default "curve" is tested below)
+LIN = {"model": "linear"}
 
 
 def _actions(seed: int, n: int, shape=(2,)) -> np.ndarray:
@@ -51,26 +57,41 @@ def _rollout(env, seed: int, actions) -> tuple[list, list]:
 
 
 # ------------------------------------------------------------------ API contract
-@pytest.mark.parametrize("kwargs", [FAST, FAST_DIST], ids=["fixed", "distribution"])
+@pytest.mark.parametrize("kwargs", [{**FAST, **LIN}, {**FAST_DIST, **LIN},
+                                    {"column": SMALL, "omega_range": (100.0, 140.0)}],
+                         ids=["fixed", "distribution", "curve"])
 def test_gymnasium_check_env_without_warnings(kwargs):
     # Gymnasium's checker, every warning an error: spaces, seeding, determinism of a step
-    # (infos compared exactly, hence timing=False: wall times never repeat), fresh
-    # return objects, and the declared render modes through the spec (Agg backend).
-    env = gym.make(ENV_ID, timing=False, **kwargs)
+    # (infos compared exactly: wall times are opt-in, timing=True), fresh return objects,
+    # and the declared render modes through the spec (Agg backend). "curve": the default
+    # model on a narrow band of a small column (few nodes: fast)
+    env = gym.make(ENV_ID, **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         gym.utils.env_checker.check_env(env.unwrapped)
 
 
-def test_sb3_check_env_without_warnings():
-    # stable-baselines3's checker (spaces it supports, NaN/inf over 10 steps), warnings
-    # as errors. Its render check is skipped as SB3 itself does by default.
+@pytest.mark.slow
+def test_checkers_pass_on_the_env_exactly_as_a_user_makes_it():
+    # issue 12: both checkers with default arguments on gym.make's env (the paper's
+    # column, the "curve" model: its nodes are built on the way, ~1 min)
     from stable_baselines3.common.env_checker import check_env
 
-    env = BeadColumnEnv(**FAST_DIST)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env, warn=True, skip_render_check=True)
+        gym.utils.env_checker.check_env(gym.make(ENV_ID).unwrapped)
+        check_env(gym.make(ENV_ID))
+
+
+def test_sb3_check_env_without_warnings():
+    # stable-baselines3's checker (spaces it supports, NaN/inf over 10 steps), warnings
+    # as errors, with default arguments apart from the cheap model
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(ENV_ID, **FAST_DIST, **LIN)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
 
 
 def test_registration_is_idempotent_and_has_vector_entry_point():
@@ -86,7 +107,7 @@ def test_registration_is_idempotent_and_has_vector_entry_point():
     envs = gym.make_vec(ENV_ID, num_envs=2, **FAST)
     assert isinstance(envs, BeadColumnVectorEnv)
     assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
-    assert envs.observation_space.shape == (2, 13)
+    assert envs.observation_space.shape == (2, 15)
 
 
 # ------------------------------------------------------------------ determinism, pickling
@@ -94,18 +115,19 @@ def test_same_seed_same_rollout():
     # exact equality: all randomness (the column draw) comes from np_random, the
     # simulator is deterministic
     acts = _actions(0, 6)
-    obs_a, rew_a = _rollout(BeadColumnEnv(**FAST_DIST), 123, acts)
-    obs_b, rew_b = _rollout(BeadColumnEnv(**FAST_DIST), 123, acts)
+    kw = {**FAST_DIST, "model": "timedomain"}
+    obs_a, rew_a = _rollout(BeadColumnEnv(**kw), 123, acts)
+    obs_b, rew_b = _rollout(BeadColumnEnv(**kw), 123, acts)
     assert all(np.array_equal(a, b) for a, b in zip(obs_a, obs_b, strict=True))
     assert rew_a == rew_b
     # and the seed matters: another seed draws another column (descriptors differ)
-    obs_c, _ = _rollout(BeadColumnEnv(**FAST_DIST), 124, acts[:1])
-    assert not np.array_equal(obs_a[0][9:], obs_c[0][9:])
+    obs_c, _ = _rollout(BeadColumnEnv(**kw), 124, acts[:1])
+    assert not np.array_equal(obs_a[0][11:], obs_c[0][11:])
 
 
 def test_pickle_round_trip_continues_identically():
     # an env pickled mid-episode (state, best so far, RNG) continues exactly as the original
-    env = gym.make(ENV_ID, **FAST_DIST)
+    env = gym.make(ENV_ID, **FAST_DIST, model="timedomain")
     env.reset(seed=5)
     env.step(np.array([0.3, -0.2], dtype=np.float32))
     clone = pickle.loads(pickle.dumps(env))
@@ -122,7 +144,7 @@ def test_spawned_subprocvecenv_matches_in_process_env():
     # and register itself in a fresh interpreter ("module:id" form of the id)
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    fn = functools.partial(gym.make, "shakenv.env:" + ENV_ID, **FAST)
+    fn = functools.partial(gym.make, "shakenv.env:" + ENV_ID, **FAST, model="timedomain")
     venv = SubprocVecEnv([fn, fn], start_method="spawn")
     try:
         venv.seed(11)
@@ -135,7 +157,7 @@ def test_spawned_subprocvecenv_matches_in_process_env():
     finally:
         venv.close()
     for i in range(2):
-        ref, _ = _rollout(BeadColumnEnv(**FAST), 11 + i, acts[:, i])
+        ref, _ = _rollout(BeadColumnEnv(**FAST, model="timedomain"), 11 + i, acts[:, i])
         for t, o in enumerate(ref):
             assert np.array_equal(o, obs[t][i])
 
@@ -145,7 +167,7 @@ def test_vector_env_reproduces_single_env_across_autoreset():
     # sub-env i of the batched vector env == a single env reset with seed + i, including
     # NEXT_STEP autoreset (the step after the end resets: reward 0, action ignored) and the
     # next episode's column draw from the sub-env's own RNG
-    kw = {**FAST_DIST, "budget": 3}
+    kw = {**FAST_DIST, "budget": 3, "model": "timedomain"}
     venv = BeadColumnVectorEnv(num_envs=3, **kw)
     acts = _actions(3, 6, (3, 2))
     v_obs, v_rew, v_done = [venv.reset(seed=40)[0]], [], []
@@ -208,11 +230,11 @@ def test_sb3_ppo_accepts_the_vec_env():
 
 # ------------------------------------------------------------------ actions, errors
 def test_nan_action_raises_value_error():
-    env = BeadColumnEnv(**FAST)
+    env = BeadColumnEnv(**FAST, **LIN)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.array([np.nan, 0.0], dtype=np.float32))
-    venv = BeadColumnVectorEnv(num_envs=2, **FAST)
+    venv = BeadColumnVectorEnv(num_envs=2, **FAST, **LIN)
     venv.reset(seed=0)
     with pytest.raises(ValueError, match="NaN"):
         venv.step(np.array([[0.0, 0.0], [0.0, np.nan]], dtype=np.float32))
@@ -236,17 +258,19 @@ def test_failed_simulation_ends_episode_cleanly():
     # a budget refusal inside simulate (tiny max_bead_steps) must not raise: the episode
     # terminates (not truncates) with the reason, a finite observation, and the cost of
     # the unused trials charged so that failing never pays
-    env = BeadColumnEnv(**FAST, sim_options={"max_bead_steps": 10})
+    env = BeadColumnEnv(**FAST, model="timedomain", sim_options={"max_bead_steps": 10})
     env.reset(seed=0)
     obs, r, term, trunc, info = env.step(np.array([0.0, 0.0], dtype=np.float32))
     assert term is True and trunc is False
     assert "refused" in info["failure"] and "max_bead_steps" in info["failure"]
+    assert info["model"] == "timedomain"
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
     assert r == pytest.approx(-0.01 * 32) and "margin" not in info
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(2, np.float32))
     # in the vector env the refusal ends only that sub-env's episode
-    venv = BeadColumnVectorEnv(num_envs=2, **FAST, sim_options={"max_bead_steps": 2e5})
+    venv = BeadColumnVectorEnv(num_envs=2, **FAST, model="timedomain",
+                               sim_options={"max_bead_steps": 2e5})
     venv.reset(seed=0, options={"column": Column.paper(20)})
     big = {"column": Column.paper(200)}  # ~N² more bead-steps: over the budget
     venv.reset(options={"column": big["column"], "reset_mask": np.array([False, True])})
@@ -267,18 +291,31 @@ def test_truncation_at_the_budget():
 
 
 # ------------------------------------------------------------------ models, reward
-def test_linear_and_continuum_models_answer_from_the_library():
-    # the env's linear answer is linear_response's, the continuum one the theory's R^{-1}
-    for model, resp_fn in (("linear", lambda w: abs(linear_response(SMALL, w))),
-                           ("continuum", lambda w: 1.0 / inverse_response(SMALL, w))):
-        env = BeadColumnEnv(**FAST, model=model)
-        env.reset(seed=0)
-        for a in _actions(6, 8):
-            _, _, _, _, info = env.step(a)
-            resp = resp_fn(info["omega"])
-            assert info["model"] == model and info["response"] == pytest.approx(resp, 1e-12)
-            assert info["margin"] == pytest.approx(1 - info["gamma"] * resp, 1e-12)
-            assert info["separated"] is bool(info["gamma"] * resp >= 1)
+def test_linear_and_continuum_margins_against_independent_oracles():
+    # linear: the periodic orbit at small amplitude (collocation Newton on the nonlinear
+    # equations, no linear solve shared with the env) has margin 1 - Gamma |W_N| + O(eps²),
+    # eps = the contacts' strain swing (<= 0.03 at Gamma = 0.01 here): 2e-3 covers the
+    # Hertz curvature (3/16) eps² g ~ 2e-4 with room, and a wrong response (a factor,
+    # a missed resonance) would be off by > 1e-2
+    env = BeadColumnEnv(column=SMALL, model="linear", gamma_range=(0.01, 0.02),
+                        omega_range=(30.0, 400.0))
+    env.reset(seed=0)
+    for u1 in (-0.9, -0.3, 0.0, 0.4, 0.9):
+        info = env.step(np.array([-1.0, u1], dtype=np.float32))[4]
+        orbit = periodic_orbit(SMALL, Drive.from_froude(info["gamma"], info["omega"]))
+        assert orbit.found and info["model"] == "linear"
+        assert info["margin"] == pytest.approx(orbit.margin_force, abs=2e-3)
+    # continuum: its low-frequency Taylor form R^{-1} = 1 - (2/5) T w² + O(w^4)
+    # (analysis.theory.taylor_inverse_response, a different formula) at w0 = 2 rad/s, where
+    # the O(w^4) term is ~1e-6 of R^{-1}
+    from analysis.theory import taylor_inverse_response
+
+    env = BeadColumnEnv(column=SMALL, model="continuum", omega_range=(2.0, 2.0))
+    env.reset(seed=0)
+    info = env.step(np.array([0.3, 0.0], dtype=np.float32))[4]
+    rinv = float(taylor_inverse_response(SMALL, 2.0))
+    assert info["margin"] == pytest.approx(1 - info["gamma"] / rinv, abs=1e-5)
+    assert info["separated"] is (info["gamma"] >= rinv)
 
 
 def test_linear_margin_is_the_small_amplitude_limit_of_the_simulated_one():
@@ -286,7 +323,7 @@ def test_linear_margin_is_the_small_amplitude_limit_of_the_simulated_one():
     # Gamma = 0.05 (contacts swing by a few percent) the simulated margin equals
     # 1 - Gamma |W_N| to ~0.5 % (the remaining difference is the Hertz nonlinearity)
     u0 = 2 * math.log(0.05 / 0.05) / math.log(3.0 / 0.05) - 1  # Gamma = Gmin
-    lin, sim = BeadColumnEnv(**FAST, model="linear"), BeadColumnEnv(**FAST)
+    lin, sim = BeadColumnEnv(**FAST, model="linear"), BeadColumnEnv(**FAST, model="timedomain")
     lin.reset(seed=0)
     sim.reset(seed=0)
     for u1 in (-0.8, 0.0, 0.6):
@@ -296,44 +333,97 @@ def test_linear_margin_is_the_small_amplitude_limit_of_the_simulated_one():
         assert abs(m_sim - m_lin) < 5e-3
 
 
-def test_auto_answers_far_from_threshold_linearly_and_near_it_by_simulation():
+def test_auto_is_the_model_tables_rule():
+    # model="auto" is shakenv.models.AutoModel: the env's answer is the one AutoModel gives
     env = BeadColumnEnv(**FAST, model="auto")
     env.reset(seed=0)
-    seen = set()
-    for a in _actions(7, 12):
-        _, _, _, _, info = env.step(a)
-        seen.add(info["model"])
-        ratio = info["gamma"] * abs(linear_response(SMALL, info["omega"]))
-        lo, hi = env.auto_band
-        assert info["model"] == ("nonlinear" if lo <= ratio <= hi else "linear")
-    assert len(seen) == 2  # the random drives exercised both branches
-    # near threshold the answer is exactly simulate's
-    omega = 120.0
-    gamma = 1.0 / abs(linear_response(SMALL, omega))
-    res = simulate(SMALL, Drive.from_froude(gamma, omega), criterion="force")
+    auto = AutoModel()
+    for a in _actions(7, 4):
+        info = env.step(a)[4]
+        ans = auto.evaluate(SMALL, Drive.from_froude(info["gamma"], info["omega"]))
+        assert info["model"] == ans.model and info["margin"] == ans.margin
+
+
+# ------------------------------------------------------------------ the default model
+CURVE_COL = Column(n_beads=20, length=0.3, kappa=1e5, beta=10.0)  # sharpest default resonance
+
+
+@pytest.mark.parametrize("column, omegas", [
+    (SMALL, (60.0, 95.0, 118.0, 121.0, 126.0, 150.0, 210.0)),
+    pytest.param(CURVE_COL, (300.0, 318.0, 322.0, 325.0, 328.0, 340.0),
+                 marks=pytest.mark.slow),  # its failed nodes send drives to the time domain
+], ids=["paper20", "beta10"])
+def test_curve_verdicts_are_the_periodic_models(column, omegas):
+    # oracle: the periodic model's onset at each w0 solved directly (onset_orbit, no
+    # cache) at the nodes' rtol 1e-3: at the beta = 10 resonance the orbits fold and the
+    # onset found depends on the path (two converged onsets 4 % apart near 322 rad/s), so
+    # only the same solve is the periodic model's answer. Drives at Gamma_c (1 +- s) for
+    # s = 0.3 %, 1 %, 5 %: the
+    # env's verdict must be the oracle's wherever its error band claims to decide, and its
+    # Gamma_c (from margin = 1 - Gamma / Gamma_c) must lie within the stated error of the
+    # oracle's (the band is an estimate: this is its check). Near the sharp resonance the
+    # band is wide and the drives go to the onset at their own w0: also checked.
+    env = BeadColumnEnv(column=column, omega_range=(50.0, 400.0), gamma_range=(1e-3, 3.0))
     env.reset(seed=0)
-    lg, lw = np.log([0.05, 3.0]), np.log([30.0, 500.0])
-    a = np.array([2 * (math.log(gamma) - lg[0]) / (lg[1] - lg[0]) - 1,
-                  2 * (math.log(omega) - lw[0]) / (lw[1] - lw[0]) - 1])
-    info = env.step(a)[4]
-    assert info["model"] == "nonlinear"
-    assert info["margin"] == pytest.approx(res.margin, rel=1e-6, abs=1e-9)
+    space = DriveSpace.of(env)
+    decided = 0
+    for w in omegas:
+        on = onset_orbit(column, w, rtol=1e-3)
+        if not on.converged:
+            continue
+        for s in (-0.05, -0.01, -0.003, 0.003, 0.01, 0.05):
+            g = on.gamma * (1 + s)
+            env.reset(seed=0)
+            info = env.step(space.action(g, w))[4]
+            if info["model"] == "timedomain":
+                continue
+            decided += 1  # by the curve, the onset at this w0 or the orbit at the drive
+            # the oracle at the env's own w0 (the float32 action moves it by ~1e-7: at the
+            # fold that alone can select the other onset, 4 % away)
+            ref = on if info["omega"] == w else onset_orbit(column, info["omega"], rtol=1e-3)
+            assert info["separated"] is (info["gamma"] >= ref.gamma), (w, s, info["model"])
+            if info["margin_kind"] != "onset":  # the orbit at the drive answered
+                continue
+            gc = info["gamma"] / (1 - info["margin"])
+            err = info["margin_error"] * gc / info["gamma"]
+            assert abs(math.log(gc / ref.gamma)) <= err + 2e-6, (w, s, gc, ref.gamma, err)
+    assert decided >= 12
 
 
-def test_auto_band_verdicts_agree_with_the_simulator_at_a_sharp_resonance():
-    # the auto rule's claim: just outside the band the linear verdict is the simulator's.
-    # Hardest case of the default distribution: beta = 10 (its lower end), where the
-    # Hertz softening detunes the resonance and Gamma_c / Gamma_lin spans ~0.62..2.7
-    col = Column(n_beads=20, length=0.3, kappa=1e5, beta=10.0)
-    lo, hi = BeadColumnEnv().auto_band
-    oms = np.geomspace(300.0, 350.0, 400)
-    w_peak = oms[np.argmax(np.abs(linear_response(col, oms)))]
-    for f in (0.98, 1.0, 1.005, 1.01, 1.03):
-        omega = w_peak * f
-        g_lin = 1.0 / abs(linear_response(col, omega))
-        for gamma, expected in ((lo * g_lin * 0.99, False), (hi * g_lin * 1.01, True)):
-            res = simulate(col, Drive.from_froude(gamma, omega), criterion="force")
-            assert res.stable and res.separated is expected, (f, gamma / g_lin, res.margin)
+def test_episode_memory_is_the_tightest_bracket():
+    env = BeadColumnEnv(**FAST, model="linear")
+    obs, _ = env.reset(seed=0)
+    assert obs[6] == 2.0 and obs[9] == -2.0  # nothing yet
+    seps, holds = [], []
+    for a in _actions(9, 12):
+        obs, _, _, _, info = env.step(a)
+        (seps if info["separated"] else holds).append((info["gamma"], a))
+        if seps:
+            g, a_best = min(seps, key=lambda t: t[0])
+            assert obs[6] == pytest.approx(a_best[0]) and obs[7] == pytest.approx(a_best[1])
+            assert info["best_gamma"] == g
+        if holds:
+            g, a_hold = max(holds, key=lambda t: t[0])
+            assert obs[9] == pytest.approx(a_hold[0]) and obs[10] == pytest.approx(a_hold[1])
+            assert info["hold_gamma"] == g
+    assert seps and holds
+
+
+def test_default_box_contains_the_default_columns_minima():
+    # issue 12 item 3 on a sample: the continuum minimum min_w R^{-1} (closed form, the
+    # cheapest exact one) of 300 default draws lies inside the default drive box (10^4
+    # draws: tooling/bench_env.py's box_coverage, 0 outside); and a factor 1.6 below it
+    # still (the lowest Gamma_c / Gamma_lin measured at the sharpest default resonance is
+    # 0.62), so the onset's own minimum is inside too
+    from analysis.theory import response_minimum
+
+    env = BeadColumnEnv(**LIN)
+    rng = np.random.default_rng(1)
+    dist = ColumnDistribution()
+    for _ in range(300):
+        m = response_minimum(dist.sample(rng))
+        assert env.gamma_range[0] * 1.6 < m.value < env.gamma_range[1]
+        assert env.omega_range[0] < m.omega < env.omega_range[1]
 
 
 def test_return_telescopes_to_log_of_best_gamma():
@@ -367,17 +457,17 @@ def test_reset_options_column_and_distribution_ranges():
 
 # ------------------------------------------------------------------ rendering
 def test_render_rgb_array_returns_an_image_and_only_then_records():
-    env = BeadColumnEnv(**FAST, render_mode="rgb_array")
+    env = BeadColumnEnv(**FAST, **LIN, render_mode="rgb_array")
     env.reset(seed=0)
     env.step(np.array([0.6, -0.3], dtype=np.float32))
     img = env.render()
     assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8
     assert img.std() > 0  # something was drawn
-    assert env._last.record is not None
-    quiet = BeadColumnEnv(**FAST)
+    assert env.last_trial.record is not None
+    quiet = BeadColumnEnv(**FAST, **LIN)
     quiet.reset(seed=0)
     quiet.step(np.array([0.6, -0.3], dtype=np.float32))
-    assert quiet._last.record is None  # nothing recorded unless a render mode is set
+    assert quiet.last_trial.record is None  # nothing recorded unless a render mode is set
 
 
 def test_env_modules_import_without_stable_baselines3():

@@ -1,23 +1,22 @@
 """Gymnasium environment: search for the fluidization onset of a shaken bead column.
 
-``BeadColumnEnv`` is registered as ``shakenv/BeadColumn-v0`` (idempotently, when this module
-is imported) with a batched vector entry point (``shakenv.vector_env.BeadColumnVectorEnv``)::
+``BeadColumnEnv`` is registered as ``shakenv/BeadColumn-v0`` (by ``import shakenv``) with a
+batched vector entry point (``shakenv.env.vector.BeadColumnVectorEnv``)::
 
     import gymnasium as gym
-    import shakenv.env  # noqa: F401  (registers the id)
+    import shakenv  # noqa: F401  (registers the id)
 
-    env = gym.make("shakenv/BeadColumn-v0", model="auto")
-    envs = gym.make_vec("shakenv/BeadColumn-v0", num_envs=8)   # one numba prange batch
+    env = gym.make("shakenv/BeadColumn-v0")                      # model "curve"
+    envs = gym.make_vec("shakenv/BeadColumn-v0", num_envs=8)     # one shared curve cache
 
-The physics is not copied here: every answer comes from ``shakenv.simulate`` /
-``shakenv.simulate_batch`` (nonlinear), ``shakenv.linear_response`` (linear) or
-``shakenv.continuum.inverse_response`` (continuum).
+The physics is not copied here: every trial is answered through the model interface
+(``shakenv.models.get_model``: ``Model.evaluate`` gives an ``Answer``), by default the
+periodic model's cached onset curve (``shakenv.models.curve.CurveModel``).
 """
 
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -29,60 +28,86 @@ from gymnasium import spaces
 from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
 from shakenv.drive import Drive
 from shakenv.env.distribution import ColumnDistribution, _pair
-from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv.models import Answer, Model, get_model, model_names
 from shakenv.models.linear import linear_response
-from shakenv.models.timedomain.simulate import OPTIONS, SimResult, check_options, simulate
+from shakenv.models.timedomain import SIM_OPTIONS, TimeDomainModel
+from shakenv.models.timedomain.simulate import check_options, simulate
 
-__all__ = ["BeadColumnEnv", "MODELS", "OBS_NAMES", "DEFAULT_SIM_OPTIONS"]
+__all__ = ["BeadColumnEnv", "DEFAULT_SIM_OPTIONS", "MODELS", "OBS_NAMES", "Trial"]
 
-MODELS = ("nonlinear", "linear", "continuum", "auto")
-#: Options passed to ``shakenv.simulate`` unless ``sim_options`` overrides them (see the
-#: class docstring, "Arguments", for why).
+#: The model names the env takes (any ``shakenv.models`` name; a ``Model`` class or
+#: instance works too).
+MODELS = model_names()
+#: Options of the time-domain model (``shakenv.simulate``) unless ``sim_options``
+#: overrides them; "criterion" selects the separation criterion for every model.
 DEFAULT_SIM_OPTIONS: dict[str, Any] = {"criterion": "force"}
-_SIM_OPTION_KEYS = frozenset(OPTIONS) - {"record"}  # record is set by render_mode
+_SIM_OPTION_KEYS = frozenset(SIM_OPTIONS) | {"criterion"}
 #: Allowed span of ``gamma_range`` and ``omega_range`` (rad/s): the observation is float32
 #: and the return telescopes to ln(Gmax / best Gamma), so absurd ranges (1e-300, 1e300)
 #: would overflow the bounds and pay rewards of hundreds in one step.
 GAMMA_LIMITS = (1e-6, 1e3)
 OMEGA_LIMITS = (1e-3, 1e6)
 MAX_BUDGET = 1_000_000  # trials per episode
+#: Default drive box. Gamma floor 0.002: below the smallest continuum minimum
+#: min_w R^{-1} of 10^4 draws of the default ColumnDistribution (0.0055) by a factor 2.7,
+#: more than the measured Gamma_c / Gamma_lin >= 0.62 at the sharpest default resonance.
+#: w0 from 20 rad/s: every one of those minima lies at 34..327 rad/s, and below ~w_1 / 6
+#: (20 rad/s on the paper's column) Gamma_c -> 1 carries nothing to search for while the
+#: periodic orbit needs ~2 w_1 / w0 harmonics (its onset costs seconds to minutes there).
+DEFAULT_GAMMA_RANGE = (0.002, 3.0)
+DEFAULT_OMEGA_RANGE = (20.0, 500.0)
 
 OBS_NAMES = (
     "action_gamma", "action_omega", "gamma", "separated", "margin", "log10_response",
-    "best_gamma", "best_omega", "budget_left", "log_n_beads", "log_beta", "log_length",
-    "log_kappa",
+    "best_gamma", "best_omega", "budget_left", "hold_gamma", "hold_omega",
+    "log_n_beads", "log_beta", "log_length", "log_kappa",
 )
+N_OBS = len(OBS_NAMES)
 MARGIN_CLIP = 10.0  # |asinh(margin)| bound in the observation
 LOG_RESPONSE_CLIP = 3.0  # |log10 |A_N/A0|| bound in the observation
 NONE_FOUND = 2.0  # obs["best_gamma"] before any separating trial (above every real value)
+NONE_HELD = -2.0  # obs["hold_gamma"] before any holding trial (below every real value)
 RECORD_PER_PERIOD = 64  # samples per drive period recorded for rendering
 
 
-# --------------------------------------------------------------------------- columns
-# --------------------------------------------------------------------------- one trial
 @dataclass
-class _Trial:
-    """One drive trial of one env, from the action to the answer (internal)."""
+class Trial:
+    """One drive trial of one env, from the action to the answer.
+
+    Built by ``BeadColumnEnv.prepare_trial`` (no episode state changes), answered by
+    ``answer_trial`` (or by a caller that batches, e.g. the vector env, through
+    ``accept_answer`` / ``refuse``), booked by ``finish_trial``. SI units.
+    """
 
     column: Column
     u: np.ndarray  # the clipped action, float64 (2,)
     clipped: bool
     gamma: float
-    omega: float
-    amplitude: float
-    model: str  # the model that answers
-    needs_sim: bool = False
-    separated: bool = False
-    margin: float = math.nan
-    response: float = math.nan  # |A_N / A0|
-    wall_time: float = 0.0
-    converged: bool = True  # the analytic models are exact for themselves
+    omega: float  # rad/s
+    amplitude: float  # m
+    answer: Answer | None = None
     failure: str | None = None
     record: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def drive(self) -> Drive:
         return Drive(self.amplitude, self.omega)
+
+    @property
+    def answered(self) -> bool:
+        return self.answer is not None or self.failure is not None
+
+    @property
+    def separated(self) -> bool:
+        return bool(self.answer is not None and self.answer.separated)
+
+    @property
+    def margin(self) -> float:
+        return self.answer.margin if self.answer is not None else math.nan
+
+    @property
+    def model(self) -> str:
+        return self.answer.model if self.answer is not None else ""
 
 
 def _check_action(action, shape: tuple[int, ...] = (2,), name: str = "action") -> np.ndarray:
@@ -101,11 +126,32 @@ def _check_action(action, shape: tuple[int, ...] = (2,), name: str = "action") -
     return raw.astype(np.float64)
 
 
-def _quiet_simulate(column: Column, drive: Drive, options: dict, record: int | None):
-    """``simulate`` with its instability RuntimeWarning silenced (the env reports it)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return simulate(column, drive, record=record, **options)
+check_actions = _check_action  # the public name (the vector env checks batches with it)
+
+
+def build_model(model, model_options: dict | None, sim_options: dict) -> Model:
+    """The env's model from a name, class or instance; ``sim_options`` (without the
+    criterion) configure the time-domain model wherever it takes part."""
+    opts = dict(model_options or {})
+    sim = {k: v for k, v in sim_options.items() if k != "criterion"}
+    if isinstance(model, Model):
+        if opts:
+            raise ValueError("model_options cannot be passed with a model instance")
+        return model
+    name = model if isinstance(model, str) else getattr(model, "name", None)
+    name = {"nonlinear": "timedomain"}.get(name, name)
+    if sim and name == "timedomain":
+        opts = {**sim, **opts}
+    elif sim and name == "curve":
+        opts.setdefault("fallback_options", sim)
+    elif sim and name == "auto":
+        per = dict(opts.get("model_options") or {})
+        per.setdefault("timedomain", sim)
+        opts["model_options"] = per
+    try:
+        return get_model(model, **opts)
+    except ValueError as e:
+        raise ValueError(f"model: {e}") from None
 
 
 class BeadColumnEnv(gym.Env):
@@ -114,17 +160,19 @@ class BeadColumnEnv(gym.Env):
 
     A vertical column of N viscoelastic Hertzian beads stands on a table shaken as
     A0 cos(w0 t) (Pöschel, Schwager, Salueña, "Onset of fluidization in vertically shaken
-    granular material"). Above a critical Froude number Gamma = A0 w0² / g, which depends
-    on w0 and dips far below 1 near the column's resonances, the top bead separates.
-    An episode is one search on a budget: each step the agent picks a drive
-    (Gamma, w0), the column is simulated under it to steady state, and the agent learns
-    whether the top bead separated, by how much (a signed margin) and the response. The
-    goal is to find separation at the smallest Gamma within the budget.
+    granular material"). Above a critical Froude number Gamma_c(w0) (Gamma = A0 w0² / g),
+    which dips far below 1 near the column's resonances, the top bead separates. An
+    episode is one search on a budget: each step the agent picks a drive (Gamma, w0) and
+    learns whether the top bead separated (force criterion by default: the unclamped top
+    contact force reaches 0), by how much (a signed margin) and the response. The goal is
+    to find separation at the smallest Gamma within the budget.
 
-    Every answer comes from the library, never a copy of the physics: ``shakenv.simulate``
-    (model "nonlinear"; the vector env uses the batched kernel ``shakenv.simulate_batch``),
-    the discrete linear model ``shakenv.linear_response`` ("linear"), or the continuum
-    theory ``shakenv.continuum.inverse_response`` ("continuum").
+    Every answer comes from the model interface (``shakenv.models``): by default the
+    periodic model's onset curve, cached per column and interpolated (model "curve",
+    ``shakenv.models.curve.CurveModel``: the periodic model's verdict, answered from the
+    interpolant where its error band decides, from the onset at this w0 where it does not,
+    by the time domain where the periodic model cannot answer). `info["model"]` names the
+    model that answered: "curve", "periodic" or "timedomain".
 
     ## Action Space
 
@@ -135,45 +183,49 @@ class BeadColumnEnv(gym.Env):
     | 0   | log Froude number     | -1  | 1   | Gamma = Gmin (Gmax / Gmin)^((a0 + 1)/2) |
     | 1   | log angular frequency | -1  | 1   | w0 = wmin (wmax / wmin)^((a1 + 1)/2)    |
 
-    Defaults: Gmin, Gmax = 0.05, 3 (`gamma_range`); wmin, wmax = 5, 500 rad/s
-    (`omega_range`). The amplitude follows as A0 = Gamma g / w0² (g of the column). The
-    default frequency range covers the paper's column from quasi-static shaking to beyond its second
-    resonance (w_1 ≈ 121, w_2 ≈ 339 rad/s). An action outside [-1, 1] is clipped and
-    flagged (`info["action_clipped"]`); an action containing NaN raises ValueError, one of
-    another shape than (2,) or not of real numbers (bool, complex) too (it is not cast).
+    Defaults: Gmin, Gmax = 0.002, 3 (`gamma_range`); wmin, wmax = 20, 500 rad/s
+    (`omega_range`). The floor 0.002 lies below the minimum of Gamma_c(w0) of every column
+    the default `ColumnDistribution` draws (the smallest continuum minimum in 10^4 draws is
+    0.0055), and 20..500 rad/s contains all their minima (34..327 rad/s). The amplitude
+    follows as A0 = Gamma g / w0². An action outside [-1, 1] is clipped and flagged
+    (`info["action_clipped"]`); an action containing NaN raises ValueError, one of another
+    shape than (2,) or not of real numbers (bool, complex) too (it is not cast).
 
     ## Observation Space
 
-    `Box(low, high, (13,), float32)`, all bounds finite (`OBS_NAMES` lists the names):
+    `Box(low, high, (15,), float32)`, all bounds finite (`OBS_NAMES` lists the names):
 
-    | Num | Observation                                                       | Min | Max  |
-    |-----|-------------------------------------------------------------------|-----|------|
-    | 0   | action[0] of the drive just tried (clipped; normalised log Gamma) | -1  | 1    |
-    | 1   | action[1] of the drive just tried (normalised log w0)             | -1  | 1    |
-    | 2   | Gamma of the drive just tried                                     | 0   | Gmax |
-    | 3   | the top bead separated (1) or not (0)                             | 0   | 1    |
-    | 4   | signed margin, asinh(margin) clipped (> 0 holds, < 0 opened)      | -10 | 10   |
-    | 5   | log10 of the response \\|A_N / A0\\|, clipped                       | -3  | 3    |
-    | 6   | best separating Gamma so far, as normalised log Gamma; 2 if none  | -1  | 2    |
-    | 7   | normalised log w0 of that best drive; 0 if none                   | -1  | 1    |
-    | 8   | budget left, trials left / budget                                 | 0   | 1    |
-    | 9   | column descriptor: normalised log N                               | -1  | 1    |
-    | 10  | column descriptor: normalised log beta                            | -1  | 1    |
-    | 11  | column descriptor: normalised log L                               | -1  | 1    |
-    | 12  | column descriptor: normalised log kappa                           | -1  | 1    |
+    | Num | Observation                                                        | Min | Max  |
+    |-----|--------------------------------------------------------------------|-----|------|
+    | 0   | action[0] of the drive just tried (clipped; normalised log Gamma)  | -1  | 1    |
+    | 1   | action[1] of the drive just tried (normalised log w0)              | -1  | 1    |
+    | 2   | Gamma of the drive just tried                                      | 0   | Gmax |
+    | 3   | the top bead separated (1) or not (0)                              | 0   | 1    |
+    | 4   | signed margin, asinh(margin) clipped (> 0 holds, < 0 separated)    | -10 | 10   |
+    | 5   | log10 of the response \\|A_N / A0\\| at that w0, clipped            | -3  | 3    |
+    | 6   | memory: lowest separating Gamma so far (normalised log); 2 if none | -1  | 2    |
+    | 7   | memory: normalised log w0 of that drive; 0 if none                 | -1  | 1    |
+    | 8   | budget left, trials left / budget                                  | 0   | 1    |
+    | 9   | memory: highest holding Gamma so far (normalised log); -2 if none  | -2  | 1    |
+    | 10  | memory: normalised log w0 of that drive; 0 if none                 | -1  | 1    |
+    | 11  | column descriptor: normalised log N                                | -1  | 1    |
+    | 12  | column descriptor: normalised log beta                             | -1  | 1    |
+    | 13  | column descriptor: normalised log L                                | -1  | 1    |
+    | 14  | column descriptor: normalised log kappa                            | -1  | 1    |
 
-    The margin is `SimResult.margin` of the criterion in use (default "force": the minimum
-    over the judged periods of the top contact force in units of its static value g,
-    continued by the opening gap; 1 at rest, 0 at onset). For the linear and continuum
-    models it is the same quantity in the linear limit, 1 - Gamma |W_N| (top-bead
-    acceleration amplitude Gamma |W_N| g reaching g), with |W_N| = 1 / R^{-1} for the
-    continuum (with `sim_options={"criterion": "geometric"}` the simulated margin becomes
-    the top overlap's, while the analytic models keep this one). asinh keeps small margins
-    linear and compresses deep openings (the gap can reach thousands of static overlaps at
-    Gamma ~ 3). The descriptors (9-12) map the column's parameters linearly in log onto
-    [-1, 1] by the ranges of `column_distribution` (by the default `ColumnDistribution()`
-    ranges when the column is fixed, so they are constants then; clipped). Entries 0-5 are
-    0 before the first trial and after a failed one (3-5 only).
+    Entries 6-10 are the episode's memory: the tightest bracket of the onset found so far
+    (every drive above entry 6 at its w0 separates, every drive below entry 9 at its w0
+    holds), so a feed-forward policy can run a search. The margin (`Answer.margin` of the
+    answering model) is, for "curve" and "periodic" answers, 1 - Gamma / Gamma_c(w0) with
+    the periodic model's onset Gamma_c (`info["margin_kind"] == "onset"`: the same form as
+    the linear model's 1 - Gamma |W_N|); a time-domain answer gives its own force margin
+    (the minimum over the judged periods of the top contact force over g, continued by the
+    opening gap), which agrees in sign and in 0 at onset. asinh keeps small margins linear
+    and compresses deep openings. The response is the answering model's |A_N/A0| where it
+    has one, else the discrete linear model's |W_N(w0)|. The descriptors (11-14) map the
+    column's parameters linearly in log onto [-1, 1] by the ranges of
+    `column_distribution` (the default `ColumnDistribution()` ranges when the column is
+    fixed; clipped). Entries 0-5 are 0 before the first trial and after a failed one (3-5).
 
     ## Rewards
 
@@ -187,9 +239,9 @@ class BeadColumnEnv(gym.Env):
     *G = ln(Gmax / b_final) - c budget* (and -c budget if nothing separated),
 
     largest when separation is found at the smallest Gamma, finite and bounded:
-    -c budget <= G <= ln(Gmax / Gmin) - c budget (default -0.32 .. 3.77). A failed
-    simulation ends the episode and is charged the cost of the trials left, so ending an
-    episode by failure never pays. `info` carries each term: `reward_improvement`,
+    -c budget <= G <= ln(Gmax / Gmin) - c budget (default -0.32 .. 7.0). A failed trial
+    ends the episode and is charged the cost of the trials left, so ending an episode by
+    failure never pays. `info` carries each term: `reward_improvement`,
     `reward_trial_cost`, `reward_failure`, and the potential `potential`.
 
     ## Starting State
@@ -197,8 +249,8 @@ class BeadColumnEnv(gym.Env):
     The column is `column` (default `Column.paper()`), or a fresh draw from
     `column_distribution` each episode (with the env's `np_random`), or the column passed as
     `reset(options={"column": Column(...)})` for that episode only (no draw then). Nothing
-    has been tried: budget left 1, best Gamma "none". `reset`'s info holds the column's
-    parameters (n_beads, length, kappa, beta, gravity).
+    has been tried: budget left 1, no bracket. `reset`'s info holds the column's parameters
+    (n_beads, length, kappa, beta, gravity).
 
     ## Episode End
 
@@ -206,75 +258,63 @@ class BeadColumnEnv(gym.Env):
       `terminated=False` (the env is its own time limit; it is registered without
       `max_episode_steps`, so pass `budget=` rather than `max_episode_steps=`). Stepping
       a finished episode without `reset` raises RuntimeError.
-    * Termination: only on failure: a simulation that is refused (a `ValueError` from
-      `simulate`, e.g. over its `max_bead_steps` budget or a beta beyond the simulator's
-      validity range), unstable (`SimResult.stable`
-      False after simulate's own retries) or without a finite answer. `terminated=True`,
-      `info["failure"]` says why, the observation stays finite. It is a termination, not a
-      truncation, because nothing after a failed trial is bootstrapped from a state the
-      simulator could not produce.
+    * Termination: only on failure: a model that refuses the drive (a `ValueError`, e.g.
+      a simulation over its `max_bead_steps` budget or a beta beyond the simulator's
+      validity range), an unstable simulation or an answer without a finite margin.
+      `terminated=True`, `info["failure"]` says why, the observation stays finite.
 
     ## Arguments
 
     * `render_mode`: None (default), "rgb_array" (an (H, W, 3) uint8 image of the last
       trial: displacement of the table, bead 1, bead N/2 and the top bead against time
-      over the judged periods, in units of A0, and the top overlap, shaded where the top
-      contact is open) or "human" (the same in a matplotlib window). The simulation
-      records its trajectory only when a render mode is set.
+      over the judged periods of a time-domain run of that drive, in units of A0, and the
+      top overlap, shaded where the top contact is open) or "human" (a matplotlib window).
+      The drive is simulated for the picture only when a render mode is set.
     * `column`: a fixed `Column` (default `Column.paper()`).
     * `column_distribution`: a `ColumnDistribution` (or a dict of its fields, or True for
       the defaults) to draw a column per episode. Not together with `column`.
-    * `model`: "nonlinear" (default, `shakenv.simulate`), "linear" (the discrete linear
-      model: separated when Gamma >= 1 / |W_N|, margin 1 - Gamma |W_N|, response |W_N|),
-      "continuum" (the same with R^{-1} of the continuum theory) or "auto". Auto rule:
-      with the linear threshold Gamma_lin = 1 / |W_N| (one O(N) solve), a drive far from it,
-      Gamma < `auto_band[0]` Gamma_lin or Gamma > `auto_band[1]` Gamma_lin (default 0.4,
-      4), is answered by the linear model, whose verdict (separated or not) is safe there;
-      near threshold only the simulator is trusted. The band comes from simulated onsets
-      (force criterion): Gamma_c / Gamma_lin is 0.97..1.21 on the paper's column
-      (5 to 400 rad/s) but 0.62..2.7 across the sharpest resonance in the default
-      distribution (beta = 10: the Hertz contacts soften and detune the peak), so the
-      band keeps a factor 1.5 beyond both. Widen it for beta < 10. `info["model"]` says
-      which model answered.
+    * `model`: a name of `shakenv.models.MODELS` ("curve", default; "periodic",
+      "timedomain" or its old name "nonlinear", "linear", "continuum", "auto"), a `Model`
+      class or an instance (share one "curve" instance between envs to share its caches).
+    * `model_options`: options of that model (checked by it; unknown ones are refused).
     * `budget`: trials per episode (default 32).
-    * `gamma_range`: (Gmin, Gmax) of Gamma (default (0.05, 3.0)), within `GAMMA_LIMITS` =
+    * `gamma_range`: (Gmin, Gmax) of Gamma (default (0.002, 3.0)), within `GAMMA_LIMITS` =
       [1e-6, 1e3] (float32 observations, bounded rewards).
-    * `omega_range`: (wmin, wmax) of w0 in rad/s (default (5.0, 500.0)), within
+    * `omega_range`: (wmin, wmax) of w0 in rad/s (default (20.0, 500.0)), within
       `OMEGA_LIMITS` = [1e-3, 1e6] rad/s.
     * `trial_cost`: c >= 0 (default 0.01).
-    * `auto_band`: (low, high) of the auto rule (default (0.4, 4.0)).
-    * `sim_options`: options of `shakenv.simulate` (periods, method, dt, criterion, start,
-      transient, max_bead_steps) over the defaults `DEFAULT_SIM_OPTIONS` =
-      {"criterion": "force"}: the force criterion is the one the linear and continuum
-      models share, so margins mean the same under every model (the geometric one, the
-      paper's, differs by ~1 % in threshold). Everything else is simulate's default.
-    * `timing`: report the simulation's wall time as `info["wall_time"]` (default True).
-      Wall times never repeat, so set False where infos must be reproducible (Gymnasium's
-      `check_env` compares the infos of two identical steps).
+    * `sim_options`: "criterion" ("force", default, or "geometric": then only the
+      time-domain model answers it) and options of `shakenv.simulate` (periods, method, dt,
+      start, transient, max_bead_steps, margin_tol) for wherever the time domain answers.
+    * `timing`: add the model's wall time as `info["wall_time"]` (default False: infos are
+      then reproducible, as Gymnasium's `check_env` requires).
+    * `auto_band`: deprecated and ignored ("auto" is now `shakenv.models.AutoModel`, the
+      same rule as everywhere else); passing it warns.
 
-    `info` of a step: gamma, amplitude (m), omega (rad/s), separated, margin (raw, unclipped),
-    response (|A_N/A0|), converged (the simulation's `SimResult.converged`: its margin is
-    judged to its tolerance; True for the analytic models; a far-separated, bouncing column
-    is often not converged while its verdict is certain), best_gamma (inf while none),
-    best_omega (rad/s, absent while none), model, wall_time (s, the simulation's own or
-    the analytic model's),
-    trials_left, action_clipped, the reward terms, and on failure `failure` (a message)
-    in place of margin and response. No value is NaN.
+    `info` of a step: gamma, amplitude (m), omega (rad/s), separated, margin (raw,
+    unclipped), margin_kind, margin_error (the answer's error bound on the margin),
+    response (|A_N/A0|; the linear |W_N| where the model has none), converged, model,
+    best_gamma (inf while none), best_omega (rad/s, absent while none), hold_gamma (0 while
+    none), hold_omega (absent while none), trials_left, action_clipped, the reward terms,
+    with `timing` wall_time (s), and on failure `failure` (a message) in place of margin
+    and response. No value is NaN.
 
     ## Version History
 
-    * v0: initial version.
+    * v0: the drive box, the observation (15 entries with the episode's bracket), the
+      default model ("curve") and `timing=False` changed in place (issue 12).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
 
     def __init__(self, render_mode: str | None = None, *, column: Column | None = None,
                  column_distribution: ColumnDistribution | dict | bool | None = None,
-                 model: str = "nonlinear", budget: int = 32,
-                 gamma_range: tuple[float, float] = (0.05, 3.0),
-                 omega_range: tuple[float, float] = (5.0, 500.0), trial_cost: float = 0.01,
-                 auto_band: tuple[float, float] = (0.4, 4.0), sim_options: dict | None = None,
-                 timing: bool = True) -> None:
+                 model: str | type[Model] | Model = "curve",
+                 model_options: dict | None = None, budget: int = 32,
+                 gamma_range: tuple[float, float] = DEFAULT_GAMMA_RANGE,
+                 omega_range: tuple[float, float] = DEFAULT_OMEGA_RANGE,
+                 trial_cost: float = 0.01, sim_options: dict | None = None,
+                 timing: bool = False, auto_band: tuple[float, float] | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -292,38 +332,42 @@ class BeadColumnEnv(gym.Env):
                                                                  ColumnDistribution):
             raise ValueError("column_distribution must be a ColumnDistribution, a dict of its "
                              f"fields or True, got {column_distribution!r}")
+        if auto_band is not None:
+            warnings.warn("auto_band is ignored: model='auto' is shakenv.models.AutoModel",
+                          DeprecationWarning, stacklevel=2)
         self.column = column if column is not None else Column.paper()
         self.column_distribution = column_distribution
         self._reference = column_distribution or ColumnDistribution()
-        if model not in MODELS:
-            raise ValueError(f"model must be one of {MODELS}, got {model!r}")
-        self.model = model
         self.budget = check_int("budget", budget, minimum=1, maximum=MAX_BUDGET,
                                 what="trials per episode")
         self.gamma_range = _pair("gamma_range", gamma_range, limits=GAMMA_LIMITS)
         self.omega_range = _pair("omega_range", omega_range, limits=OMEGA_LIMITS,
                                  unit="rad/s")
         self.trial_cost = check_positive("trial_cost", trial_cost, allow_zero=True)
-        self.auto_band = _pair("auto_band", auto_band)
         self.sim_options = self._check_sim_options(sim_options)
+        self.criterion = self.sim_options["criterion"]
+        self.answer_model = build_model(model, model_options, self.sim_options)
+        if self.criterion not in self.answer_model.criteria:
+            raise ValueError(f"model: the {self.answer_model.name!r} model answers the "
+                             f"{' and '.join(self.answer_model.criteria)} criterion only, not "
+                             f"sim_options['criterion'] = {self.criterion!r}; use "
+                             "model='timedomain'")
+        #: the model's name (``answer_model`` is the instance)
+        self.model = self.answer_model.name
         self.timing = bool(timing)
 
         self._log_gamma = (math.log(self.gamma_range[0]), math.log(self.gamma_range[1]))
         self._log_omega = (math.log(self.omega_range[0]), math.log(self.omega_range[1]))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low = np.array([-1, -1, 0, 0, -MARGIN_CLIP, -LOG_RESPONSE_CLIP, -1, -1, 0,
-                        -1, -1, -1, -1], dtype=np.float32)
+                        NONE_HELD, -1, -1, -1, -1, -1], dtype=np.float32)
         high = np.array([1, 1, self.gamma_range[1], 1, MARGIN_CLIP, LOG_RESPONSE_CLIP,
-                         NONE_FOUND, 1, 1, 1, 1, 1, 1], dtype=np.float32)
+                         NONE_FOUND, 1, 1, 1, 1, 1, 1, 1, 1], dtype=np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
         self._active_column = self.column
         self._descriptors = self._reference.descriptors(self.column)
-        self._steps = 0
-        self._best_gamma: float | None = None
-        self._best_u: np.ndarray | None = None
-        self._last: _Trial | None = None
-        self._done = False
+        self._reset_memory()
         self._window = None  # matplotlib figure of render_mode="human"
 
     # ------------------------------------------------------------------ configuration
@@ -336,6 +380,15 @@ class BeadColumnEnv(gym.Env):
                                   allowed=tuple(sorted(_SIM_OPTION_KEYS))))
         return opts
 
+    def _reset_memory(self) -> None:
+        self._steps = 0
+        self._best_gamma: float | None = None
+        self._best_u: np.ndarray | None = None
+        self._hold_gamma: float | None = None
+        self._hold_u: np.ndarray | None = None
+        self._last: Trial | None = None
+        self._done = False
+
     @property
     def active_column(self) -> Column:
         """The column of the current episode."""
@@ -345,6 +398,22 @@ class BeadColumnEnv(gym.Env):
     def best_gamma(self) -> float | None:
         """The smallest separating Gamma found in this episode (None while none)."""
         return self._best_gamma
+
+    @property
+    def hold_gamma(self) -> float | None:
+        """The largest holding Gamma tried in this episode (None while none)."""
+        return self._hold_gamma
+
+    @property
+    def last_trial(self) -> Trial | None:
+        """The last booked trial (None before the first)."""
+        return self._last
+
+    def drive_of(self, u) -> tuple[float, float]:
+        """(Gamma, w0 in rad/s) of a clipped normalised action."""
+        lg, lw = self._log_gamma, self._log_omega
+        return (math.exp(lg[0] + 0.5 * (u[0] + 1.0) * (lg[1] - lg[0])),
+                math.exp(lw[0] + 0.5 * (u[1] + 1.0) * (lw[1] - lw[0])))
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -364,11 +433,7 @@ class BeadColumnEnv(gym.Env):
             col = self.column
         self._active_column = col
         self._descriptors = self._reference.descriptors(col)
-        self._steps = 0
-        self._best_gamma = None
-        self._best_u = None
-        self._last = None
-        self._done = False
+        self._reset_memory()
         obs = self._observation(None)
         info = {"n_beads": col.n_beads, "length": col.length, "kappa": col.kappa,
                 "beta": col.beta, "gravity": col.gravity, "best_gamma": math.inf,
@@ -378,20 +443,17 @@ class BeadColumnEnv(gym.Env):
         return obs, info
 
     def step(self, action):
-        trial = self._prepare(action)
-        if trial.needs_sim:
-            self._simulate(trial)
-        out = self._finish(trial)
+        trial = self.prepare_trial(action)
+        self.answer_trial(trial)
+        out = self.finish_trial(trial)
         if self.render_mode == "human":
             self.render()
         return out
 
     # ------------------------------------------------------------------ step, in parts
-    def _prepare(self, action) -> _Trial:
-        """Validate and map the action, choose the model, answer analytic models.
-
-        Changes no episode state (the vector env prepares all sub-envs before simulating).
-        """
+    def prepare_trial(self, action) -> Trial:
+        """Validate and map the action into a ``Trial``; changes no episode state (the
+        vector env prepares all sub-envs before answering them as a batch)."""
         if self._done:
             raise RuntimeError("the episode is over (terminated or truncated); call reset()")
         a = _check_action(action)
@@ -401,71 +463,53 @@ class BeadColumnEnv(gym.Env):
         clipped = bool(np.any((a < -1.0) | (a > 1.0)))
         u = np.clip(a, -1.0, 1.0)
         col = self._active_column
-        lg, lw = self._log_gamma, self._log_omega
-        gamma = math.exp(lg[0] + 0.5 * (u[0] + 1.0) * (lg[1] - lg[0]))
-        omega = math.exp(lw[0] + 0.5 * (u[1] + 1.0) * (lw[1] - lw[0]))
-        trial = _Trial(column=col, u=u, clipped=clipped, gamma=gamma, omega=omega,
-                       amplitude=gamma * col.gravity / omega**2, model=self.model)
-        if self.model == "nonlinear":
-            trial.needs_sim = True
-            return trial
-        t0 = time.perf_counter()
-        if self.model == "continuum":
-            with np.errstate(all="ignore"):
-                rinv = float(continuum_inverse_response(col, omega))
-            resp = 1.0 / rinv if rinv > 0 else math.inf
-        else:  # linear or auto: one tridiagonal solve
-            with np.errstate(all="ignore"):
-                resp = float(abs(linear_response(col, omega)))
-            if self.model == "auto":
-                ratio = gamma * resp
-                lo, hi = self.auto_band
-                if not math.isfinite(ratio) or lo <= ratio <= hi:
-                    trial.model = "nonlinear"
-                    trial.needs_sim = True
-                    return trial
-                trial.model = "linear"
-        trial.wall_time = time.perf_counter() - t0
-        if not math.isfinite(resp):
-            trial.failure = (f"the {trial.model} model has no finite response at "
-                             f"omega = {omega:.6g} rad/s (an undamped resonance)")
-            return trial
-        trial.response = resp
-        trial.margin = 1.0 - gamma * resp
-        trial.separated = gamma * resp >= 1.0
-        return trial
+        gamma, omega = self.drive_of(u)
+        return Trial(column=col, u=u, clipped=clipped, gamma=gamma, omega=omega,
+                     amplitude=gamma * col.gravity / omega**2)
 
-    def _record(self) -> int | None:
-        return RECORD_PER_PERIOD if self.render_mode is not None else None
+    def batches_in_time_domain(self) -> bool:
+        """True if this env's trials may be answered by ``shakenv.simulate_batch`` (the
+        time-domain model, no render mode): the vector env batches those."""
+        return isinstance(self.answer_model, TimeDomainModel) and self.render_mode is None
 
-    def _simulate(self, trial: _Trial) -> None:
+    def answer_trial(self, trial: Trial) -> None:
+        """Answer ``trial`` by the env's model (a refusal becomes the trial's failure)."""
         try:
-            res = _quiet_simulate(trial.column, trial.drive, self.sim_options, self._record())
+            with warnings.catch_warnings():  # the env reports instability itself
+                warnings.simplefilter("ignore", RuntimeWarning)
+                ans = self.answer_model.evaluate(trial.column, trial.drive, self.criterion)
         except ValueError as e:
-            self._refused(trial, e)
+            self.refuse(trial, e)
             return
-        self._accept(trial, res)
+        self.accept_answer(trial, ans)
 
     @staticmethod
-    def _refused(trial: _Trial, err: Exception) -> None:
-        trial.failure = f"simulation refused: {err}"
+    def refuse(trial: Trial, err: Exception) -> None:
+        """Mark ``trial`` failed: its model refused the drive."""
+        trial.failure = f"model refused the drive: {err}"
 
-    @staticmethod
-    def _accept(trial: _Trial, res: SimResult) -> None:
-        """Fill ``trial`` from a simulation result (or mark it failed)."""
-        trial.wall_time = res.wall_time
-        if not res.stable:
-            trial.failure = f"simulation unstable: {res.status}"
+    def accept_answer(self, trial: Trial, ans: Answer) -> None:
+        """Fill ``trial`` from a model's answer (or mark it failed)."""
+        if not ans.stable:
+            trial.failure = f"simulation unstable: {ans.message}"
             return
-        resp = abs(res.response) if res.response is not None else math.nan
-        if not (math.isfinite(res.margin) and math.isfinite(resp)):
-            trial.failure = (f"simulation gave no finite answer (margin {res.margin!r}, "
-                             f"response {resp!r})")
+        if not math.isfinite(ans.margin):
+            trial.failure = f"the {ans.model} model gave no finite margin: {ans.message}"
             return
-        trial.separated = bool(res.separated)
-        trial.margin = float(res.margin)
-        trial.response = resp
-        trial.converged = bool(res.converged)
+        trial.answer = ans
+        if self.render_mode is not None:
+            self._record(trial)
+
+    def _record(self, trial: Trial) -> None:
+        """A time-domain run of the drive, for the picture only."""
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                opts = {k: v for k, v in self.sim_options.items() if k != "criterion"}
+                res = simulate(trial.column, trial.drive, record=RECORD_PER_PERIOD,
+                               criterion=self.criterion, **opts)
+        except ValueError:
+            return
         if res.t is not None and res.w is not None and len(res.t):
             # keep the judged periods only (the record also covers the transient)
             keep = res.t >= res.t[-1] - res.periods * 2.0 * math.pi / trial.omega * (1 + 1e-9)
@@ -476,15 +520,27 @@ class BeadColumnEnv(gym.Env):
             return 0.0
         return math.log(self.gamma_range[1] / self._best_gamma)
 
-    def _finish(self, trial: _Trial):
-        """Book the trial: best so far, reward, observation, info."""
+    def _response(self, trial: Trial) -> float:
+        ans = trial.answer
+        if ans is not None and ans.response is not None and math.isfinite(abs(ans.response)):
+            return float(abs(ans.response))
+        with np.errstate(all="ignore"):
+            r = float(abs(complex(linear_response(trial.column, trial.omega))))
+        return r if math.isfinite(r) else 0.0
+
+    def finish_trial(self, trial: Trial):
+        """Book an answered trial: memory, reward, observation, info (the step's 5-tuple)."""
+        if not trial.answered:
+            raise RuntimeError("finish_trial() of a trial that was not answered")
         failed = trial.failure is not None
         phi_before = self._potential()
         self._steps += 1
-        if not failed and trial.separated and (self._best_gamma is None
-                                              or trial.gamma < self._best_gamma):
-            self._best_gamma = trial.gamma
-            self._best_u = trial.u.copy()
+        if not failed:
+            if trial.separated:
+                if self._best_gamma is None or trial.gamma < self._best_gamma:
+                    self._best_gamma, self._best_u = trial.gamma, trial.u.copy()
+            elif self._hold_gamma is None or trial.gamma > self._hold_gamma:
+                self._hold_gamma, self._hold_u = trial.gamma, trial.u.copy()
         phi = self._potential()
         left = self.budget - self._steps
         improvement = phi - phi_before
@@ -495,44 +551,55 @@ class BeadColumnEnv(gym.Env):
         truncated = (not failed) and left <= 0
         self._done = terminated or truncated
         self._last = trial
-        obs = self._observation(trial)
+        response = None if failed else self._response(trial)
+        obs = self._observation(trial, response)
         info: dict[str, Any] = {
             "gamma": trial.gamma, "amplitude": trial.amplitude, "omega": trial.omega,
             "separated": bool(trial.separated and not failed),
             "best_gamma": self._best_gamma if self._best_gamma is not None else math.inf,
-            "model": trial.model, "trials_left": left, "action_clipped": trial.clipped,
+            "hold_gamma": self._hold_gamma if self._hold_gamma is not None else 0.0,
+            "model": trial.model if not failed else self.model,
+            "trials_left": left, "action_clipped": trial.clipped,
             "potential": phi, "reward_improvement": improvement, "reward_trial_cost": cost,
             "reward_failure": fail_charge,
         }
         if not failed:
-            info["margin"] = trial.margin
-            info["response"] = trial.response
-            info["converged"] = trial.converged
+            ans = trial.answer
+            info["margin"] = float(ans.margin)
+            info["margin_kind"] = ans.margin_kind
+            err = float(ans.error_bound)
+            info["margin_error"] = err if math.isfinite(err) else float(MARGIN_CLIP)
+            info["response"] = response
+            info["converged"] = bool(ans.converged)
         if self._best_u is not None:
-            lw = self._log_omega
-            info["best_omega"] = math.exp(lw[0] + 0.5 * (self._best_u[1] + 1.0)
-                                          * (lw[1] - lw[0]))
+            info["best_omega"] = self.drive_of(self._best_u)[1]
+        if self._hold_u is not None:
+            info["hold_omega"] = self.drive_of(self._hold_u)[1]
         if self.timing:
-            info["wall_time"] = trial.wall_time
+            info["wall_time"] = trial.answer.wall_time if trial.answer is not None else 0.0
         if failed:
             info["failure"] = trial.failure
         return obs, reward, terminated, truncated, info
 
-    def _observation(self, trial: _Trial | None) -> np.ndarray:
-        obs = np.zeros(13, dtype=np.float64)
+    def _observation(self, trial: Trial | None, response: float | None = None) -> np.ndarray:
+        obs = np.zeros(N_OBS, dtype=np.float64)
         if trial is not None:
             obs[0:2] = trial.u
             obs[2] = trial.gamma
             if trial.failure is None:
                 obs[3] = 1.0 if trial.separated else 0.0
                 obs[4] = math.asinh(trial.margin)
-                obs[5] = math.log10(trial.response) if trial.response > 0 else -np.inf
+                obs[5] = math.log10(response) if response else -np.inf
         if self._best_u is None:
             obs[6], obs[7] = NONE_FOUND, 0.0
         else:
             obs[6:8] = self._best_u
         obs[8] = (self.budget - self._steps) / self.budget
-        obs[9:13] = self._descriptors
+        if self._hold_u is None:
+            obs[9], obs[10] = NONE_HELD, 0.0
+        else:
+            obs[9:11] = self._hold_u
+        obs[11:15] = self._descriptors
         obs = np.nan_to_num(obs, nan=0.0, posinf=MARGIN_CLIP, neginf=-MARGIN_CLIP)
         space = self.observation_space
         return np.clip(obs.astype(np.float32), space.low, space.high)
@@ -604,7 +671,8 @@ class BeadColumnEnv(gym.Env):
         if np.any(overlap < 0):
             ax_x.legend(fontsize=7, loc="lower right")
         verdict = "separated" if trial.separated else "holds"
-        ax_w.set_title(f"{trial.model} model ({source}): Gamma = {trial.gamma:.3g}, "
+        ax_w.set_title(f"{trial.model} model answered; picture: {source}: "
+                       f"Gamma = {trial.gamma:.3g}, "
                        f"w0 = {trial.omega:.3g} rad/s: {verdict}, margin {trial.margin:.3g}\n"
                        f"{col.describe()}", fontsize=9)
 

@@ -6,12 +6,15 @@
   (built on first access, so that ``shakenv`` imports without stable-baselines3); or call
   ``make_sb3_vec_env(num_envs, **env_kwargs)``.
 
-Each sub-environment is a ``BeadColumnEnv`` with its own state and ``np_random``; a step
-maps and checks every action, answers the analytic models on the spot, and runs all the
-sub-environments that need the nonlinear simulator in one ``shakenv.simulate_batch``
-call (the numba ``prange`` kernel, all cores). The per-env logic (observation, reward,
-failure handling) is the single env's, so sub-env i reproduces a ``BeadColumnEnv`` reset
-with ``seed + i``. A refusal (``ValueError``) is caught per sub-env before the batch runs,
+Each sub-environment is a ``BeadColumnEnv`` with its own state and ``np_random``, all
+sharing one model instance (so a "curve" model's per-column caches serve every sub-env);
+a step maps and checks every action through the single env's public trial API
+(``prepare_trial``, ``answer_trial`` / ``accept_answer``, ``finish_trial``), answers the
+trials on the spot, except those of the time-domain model, which run as one
+``shakenv.simulate_batch`` call (the numba ``prange`` kernel, all cores). The per-env
+logic (observation, reward, failure handling) is the single env's, so sub-env i
+reproduces a ``BeadColumnEnv`` reset with ``seed + i``. A refusal (``ValueError``) is
+caught per sub-env before the batch runs,
 so one refused drive ends that sub-env's episode and nobody else's. Sub-envs with a render
 mode simulate one by one (``simulate(record=...)``: the batch kernel does not record).
 """
@@ -26,51 +29,63 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from shakenv.column import check_int
-from shakenv.env.bead_column import BeadColumnEnv, _check_action, _Trial
+from shakenv.env.bead_column import BeadColumnEnv, Trial, check_actions
+from shakenv.models.timedomain import TimeDomainModel
 from shakenv.models.timedomain.simulate import plan_simulation, simulate_batch
 
 # BeadColumnSB3VecEnv is built on first access (module __getattr__), so not listed here
 __all__ = ["BeadColumnVectorEnv", "make_sb3_vec_env"]
 
 
-def _run_simulations(envs: list[BeadColumnEnv], trials: list[_Trial]) -> None:
-    """Answer every trial that needs the simulator, batching what can be batched."""
-    groups: dict[tuple, list[tuple[BeadColumnEnv, _Trial]]] = {}
+def _answer_trials(envs: list[BeadColumnEnv], trials: list[Trial]) -> None:
+    """Answer every trial; those of time-domain envs as ``simulate_batch`` batches."""
+    groups: dict[tuple, list[tuple[BeadColumnEnv, Trial]]] = {}
     for env, trial in zip(envs, trials, strict=True):
-        if not trial.needs_sim:
+        if not env.batches_in_time_domain():
+            env.answer_trial(trial)
             continue
-        if env.render_mode is not None:
-            env._simulate(trial)
-            continue
+        opts = env.answer_model.sim_options()
         try:  # a refusal must end this sub-env's episode only
-            plan_simulation(trial.column, trial.drive, **env.sim_options)
+            plan_simulation(trial.column, trial.drive, criterion=env.criterion, **opts)
         except ValueError as e:
-            env._refused(trial, e)
+            env.refuse(trial, e)
             continue
-        groups.setdefault(tuple(sorted(env.sim_options.items())), []).append((env, trial))
-    for key, items in groups.items():
+        key = (env.criterion, tuple(sorted(opts.items())))
+        groups.setdefault(key, []).append((env, trial))
+    for (criterion, opts), items in groups.items():
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 results = simulate_batch([t.column for _, t in items],
-                                         [t.drive for _, t in items], **dict(key))
+                                         [t.drive for _, t in items],
+                                         criterion=criterion, **dict(opts))
         except ValueError:  # should not happen after the plans passed; fall back
             for env, trial in items:
-                env._simulate(trial)
+                env.answer_trial(trial)
             continue
         for (env, trial), res in zip(items, results, strict=True):
-            env._accept(trial, res)
+            env.accept_answer(trial, TimeDomainModel.answer_from_result(res, criterion))
 
 
 def _step_envs(envs: list[BeadColumnEnv], actions) -> list[tuple]:
     """Step every env in ``envs`` with its row of ``actions``: (obs, r, term, trunc, info)."""
-    trials = [env._prepare(a) for env, a in zip(envs, actions, strict=True)]
-    _run_simulations(envs, trials)
-    return [env._finish(t) for env, t in zip(envs, trials, strict=True)]
+    trials = [env.prepare_trial(a) for env, a in zip(envs, actions, strict=True)]
+    _answer_trials(envs, trials)
+    return [env.finish_trial(t) for env, t in zip(envs, trials, strict=True)]
+
+
+def _make_envs(num_envs: int, render_mode, env_kwargs: dict) -> list[BeadColumnEnv]:
+    """The sub-envs, sharing one model instance (and so a curve model's caches)."""
+    kw = dict(env_kwargs)
+    first = BeadColumnEnv(render_mode=render_mode, **kw)
+    kw.pop("model_options", None)
+    kw["model"] = first.answer_model
+    return [first] + [BeadColumnEnv(render_mode=render_mode, **kw)
+                      for _ in range(num_envs - 1)]
 
 
 def _check_actions(actions, num_envs: int) -> np.ndarray:
-    return _check_action(actions, (num_envs, 2), "actions")
+    return check_actions(actions, (num_envs, 2), "actions")
 
 
 #: Most sub-environments of one vector env (each holds a column and its state).
@@ -98,8 +113,8 @@ class BeadColumnVectorEnv(VectorEnv):
     render_mode : None or "rgb_array"
         ``render()`` returns a tuple of one image per sub-env.
     **env_kwargs
-        Passed to every ``BeadColumnEnv`` (column, column_distribution, model, budget,
-        gamma_range, omega_range, trial_cost, auto_band, sim_options, timing).
+        Passed to every ``BeadColumnEnv`` (column, column_distribution, model, model_options,
+        budget, gamma_range, omega_range, trial_cost, sim_options, timing).
 
     ``reset(seed=s)`` seeds sub-env i with ``s + i`` (a list gives one seed per sub-env);
     ``options`` go to every sub-env, except ``"reset_mask"`` (a bool array of shape
@@ -124,8 +139,7 @@ class BeadColumnVectorEnv(VectorEnv):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.envs = [BeadColumnEnv(render_mode=render_mode, **env_kwargs)
-                     for _ in range(self.num_envs)]
+        self.envs = _make_envs(self.num_envs, render_mode, env_kwargs)
         self.metadata = {**type(self).metadata, "autoreset_mode": autoreset_mode}
         self.autoreset_mode = autoreset_mode
         self.single_observation_space = self.envs[0].observation_space
@@ -226,8 +240,7 @@ def _build_sb3_class():
             num_envs = _check_num_envs(num_envs)
             if render_mode not in (None, "rgb_array"):
                 raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-            self.envs = [BeadColumnEnv(render_mode=render_mode, **env_kwargs)
-                         for _ in range(num_envs)]
+            self.envs = _make_envs(num_envs, render_mode, env_kwargs)
             super().__init__(num_envs, self.envs[0].observation_space,
                              self.envs[0].action_space)
             self._actions: np.ndarray | None = None

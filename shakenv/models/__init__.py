@@ -9,6 +9,8 @@ name           class                                      criteria              
 "timedomain"   ``TimeDomainModel`` (``simulate``)          force, geometric        ~0.1 s
 "auto"         ``AutoModel`` (cheapest whose bound meets   both                    varies
                the tolerance)
+"curve"        ``CurveModel`` (the periodic onsets,        force                   ~10 µs
+               cached per column, interpolated)                                   warm
 =============  =========================================  ======================  ========
 
 ``get_model(spec, **options)`` takes a name from ``MODELS`` (or an alias:
@@ -23,11 +25,13 @@ from typing import Any
 from shakenv.models.auto import AutoModel
 from shakenv.models.base import CRITERIA, Answer, Model, Threshold, check_criterion
 from shakenv.models.continuum import ContinuumModel
+from shakenv.models.curve import CurveModel
 from shakenv.models.linear import LinearModel
 from shakenv.models.periodic import PeriodicModel
 from shakenv.models.timedomain import TimeDomainModel
 
-__all__ = ["ALIASES", "Answer", "AutoModel", "CRITERIA", "ContinuumModel", "LinearModel",
+__all__ = ["ALIASES", "Answer", "AutoModel", "CRITERIA", "ContinuumModel", "CurveModel",
+           "LinearModel",
            "MODELS", "Model", "PeriodicModel", "Threshold", "TimeDomainModel",
            "check_criterion", "get_model", "model_names"]
 
@@ -37,6 +41,7 @@ MODELS: dict[str, type[Model]] = {
     "periodic": PeriodicModel,
     "timedomain": TimeDomainModel,
     "auto": AutoModel,
+    "curve": CurveModel,
 }
 #: Older names that keep working.
 ALIASES = {"nonlinear": "timedomain"}

@@ -57,10 +57,15 @@ class PeriodicModel(Model):
     harmonics : int or "auto"
     stability : bool
         Check the Floquet multipliers (default True).
+    certify : bool
+        Where no closed-contact orbit exists at the drive, solve the onset at its
+        frequency to decide (default True). False: answer ``converged=False`` there at once
+        (the onset can cost seconds to minutes at low w0, where a caller may prefer the
+        time domain).
     """
 
     name = "periodic"
-    options = {"rtol": 1e-6, "harmonics": "auto", "stability": True}
+    options = {"rtol": 1e-6, "harmonics": "auto", "stability": True, "certify": True}
     criteria = ("force",)
     #: measured throughput of the block elimination (flop/s) and eliminations per answer
     #: (a few Newton steps on two levels of harmonics), for ``cost_estimate``
@@ -69,8 +74,9 @@ class PeriodicModel(Model):
 
     def check_options(self, options):
         check_positive("rtol", options["rtol"])
-        if not isinstance(options["stability"], bool):
-            raise ValueError(f"stability must be True or False, got {options['stability']!r}")
+        for key in ("stability", "certify"):
+            if not isinstance(options[key], bool):
+                raise ValueError(f"{key} must be True or False, got {options[key]!r}")
         return options
 
     def supports(self, column: Column, omega: float, criterion: str) -> str | None:
@@ -122,6 +128,14 @@ class PeriodicModel(Model):
             orbit = self._orbit(column, drive)
             if orbit.found:
                 return self._answer(orbit, criterion, t0)
+        if not self.config["certify"]:
+            why = orbit.message if orbit is not None else (
+                f"linear swing {swing:.3g} > {FUTILE_SWING:g}")
+            return Answer(model=self.name, criterion=criterion, separated=True,
+                          margin=-math.inf, response=None, error_bound=math.inf,
+                          converged=False, wall_time=time.perf_counter() - t0,
+                          message=f"no closed-contact orbit at this drive ({why}); not "
+                                  "certified by the onset (certify=False)")
         # no closed-contact orbit at this drive: the onset at this frequency decides
         onset = onset_orbit(column, drive.omega, rtol=CERTIFY_RTOL,
                             harmonics=self.config["harmonics"], stability=False)

@@ -9,7 +9,6 @@ and the most expensive. Its onset is found by the critical search on its margin
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -53,16 +52,20 @@ class TimeDomainModel(Model):
 
     def evaluate(self, column: Column, drive: Drive, criterion: str = "force") -> Answer:
         check_criterion(criterion)
-        t0 = time.perf_counter()
         res = simulate(column, drive, criterion=criterion, **self.sim_options())
+        return self.answer_from_result(res, criterion)
+
+    @classmethod
+    def answer_from_result(cls, res, criterion: str) -> Answer:
+        """The ``Answer`` of one ``SimResult`` (also of a ``simulate_batch`` run)."""
         converged = bool(res.converged and res.stable)
         msg = res.status if not res.stable else (
             "converged" if res.converged else res.convergence)
-        return Answer(model=self.name, criterion=criterion, separated=bool(res.separated),
+        return Answer(model=cls.name, criterion=criterion, separated=bool(res.separated),
                       margin=float(res.margin), response=res.response,
                       error_bound=float(res.margin_error), converged=converged,
                       stable=bool(res.stable), message=msg,
-                      wall_time=time.perf_counter() - t0, cost=float(res.n_steps * res.dt),
+                      wall_time=float(res.wall_time), cost=float(res.n_steps * res.dt),
                       detail=res)
 
     def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
