@@ -36,7 +36,7 @@ import numpy as np
 
 from shakenv.column import Column, show
 
-__all__ = ["Agent", "DriveSpace", "EpisodeRecord", "RandomAgent", "ScanAgent",
+__all__ = ["Agent", "BayesOptAgent", "DriveSpace", "EpisodeRecord", "RandomAgent", "ScanAgent",
            "ScriptedAgent", "StepResult", "TrialRecord", "column_from_info", "BASELINES",
            "make_baseline"]
 
@@ -555,7 +555,47 @@ class ScriptedAgent(Agent):
         yield from refine(w_best, left[0], 0.0)
 
 
-BASELINES = {"random": RandomAgent, "scan": ScanAgent, "scripted": ScriptedAgent}
+# --------------------------------------------------------------------------- bayesian
+class BayesOptAgent(Agent):
+    """Bayesian optimisation (optuna's TPE sampler) over the action box, one trial per env
+    step, the same budget as every agent.
+
+    Objective (minimised) of a trial at (Gamma, w0): ln Gamma if the top bead separated,
+    else ln Gmax + max(margin, 0) (a holding drive is worse than any separating one, and
+    the more so the farther it held). ``n_startup`` random trials first (default 8, a
+    quarter of the default budget), then TPE; seeded from ``run``'s seed. Needs optuna
+    (the ``rl`` extra).
+    """
+
+    name = "bayesopt"
+
+    def __init__(self, n_startup: int = 8) -> None:
+        self.n_startup = int(n_startup)
+
+    def _policy(self, column, space, rng, obs) -> Policy:
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        sampler = optuna.samplers.TPESampler(n_startup_trials=self.n_startup,
+                                             seed=int(rng.integers(2**31)))
+        study = optuna.create_study(direction="minimize", sampler=sampler)
+        dists = {"a0": optuna.distributions.FloatDistribution(-1.0, 1.0),
+                 "a1": optuna.distributions.FloatDistribution(-1.0, 1.0)}
+        g_max = space.gamma_range[1]
+        while True:
+            trial = study.ask(dists)
+            res = yield np.array([trial.params["a0"], trial.params["a1"]])
+            t = res.trial
+            if t.separated:
+                value = math.log(t.gamma)
+            else:
+                m = t.margin if math.isfinite(t.margin) else 1.0
+                value = math.log(g_max) + max(m, 0.0)
+            study.tell(trial, value)
+
+
+BASELINES = {"random": RandomAgent, "scan": ScanAgent, "scripted": ScriptedAgent,
+             "bayesopt": BayesOptAgent}
 
 
 def make_baseline(name: str) -> Agent:

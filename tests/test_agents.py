@@ -53,7 +53,7 @@ def linear_env():
     return BeadColumnEnv(model="linear", timing=False)
 
 
-@pytest.mark.parametrize("name", ["random", "scan", "scripted"])
+@pytest.mark.parametrize("name", ["random", "scan", "scripted", "bayesopt"])
 @pytest.mark.parametrize("col", [PAPER, ColumnDistribution().sample(np.random.default_rng(3))],
                          ids=["paper", "drawn"])
 def test_baseline_episode_is_complete_and_consistent(linear_env, name, col):
@@ -135,6 +135,19 @@ def test_baseline_on_the_auto_model_small_column():
     rec = ScriptedAgent().run(env, seed=0)
     assert rec.n_trials <= 12 and math.isfinite(rec.best_gamma)
     assert any(t.model == "nonlinear" for t in rec.trials)
+
+
+def test_bayesopt_is_seeded_and_beats_random_on_the_paper_column(linear_env):
+    # TPE after 8 random trials: reproducible for a seed, and (the point of a model-based
+    # search) lower best Gamma than uniform random search in most of 6 episodes, against
+    # the linear model's verdicts
+    bo, rnd = make_baseline("bayesopt"), make_baseline("random")
+    a = bo.run(linear_env, seed=3, column=PAPER)
+    b = bo.run(linear_env, seed=3, column=PAPER)
+    assert [t.gamma for t in a.trials] == [t.gamma for t in b.trials]
+    wins = sum(bo.run(linear_env, seed=s, column=PAPER).best_gamma
+               < rnd.run(linear_env, seed=s, column=PAPER).best_gamma for s in range(6))
+    assert wins >= 4
 
 
 def test_make_baseline_rejects_unknown():

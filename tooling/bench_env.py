@@ -1,11 +1,15 @@
 """Throughput of the Gymnasium env ``shakenv/BeadColumn-v0`` (``shakenv bench env``).
 
-Nothing here asserts a time. The scene is the env's default (the paper's column, N = 60,
-drives log-uniform over Gamma 0.05..3 and w0 5..500 rad/s); the actions are uniform
-random in the action box from a fixed seed, the same sequence for every model, so the
-rows differ only in who answers. The cost of a simulated trial varies by two orders of
-magnitude with the drive (low frequencies need many more steps), so these are averages
-over that mix, not per-simulation costs (``shakenv bench sim`` gives those).
+Nothing here asserts a time. Actions are uniform random over the whole action box (the
+env's default box, Gamma 0.002..3 x w0 20..500 rad/s, log scales) from a fixed seed.
+
+* Paper's column, model "curve" (the default): *cold* (a fresh model: the per-column
+  onset curve is built on the way, its nodes counted) and *warm* (the same model again,
+  its cache filled), and for comparison the cheap closed forms.
+* Randomized columns: a fresh ``ColumnDistribution()`` draw every 32 trials (one
+  episode), a fresh model per column, so the per-column setup is included, amortised
+  over the episode.
+* Vector env: ``BeadColumnVectorEnv`` with num_envs sub-envs sharing one model, warm.
 """
 
 from __future__ import annotations
@@ -14,82 +18,103 @@ import time
 
 import numpy as np
 
-from shakenv.env.bead_column import MODELS, BeadColumnEnv
+from shakenv.env.bead_column import BeadColumnEnv
+from shakenv.env.distribution import ColumnDistribution
 from shakenv.env.vector import BeadColumnVectorEnv
+from shakenv.models import get_model
 from tooling.bench import machine_line
 
-__all__ = ["bench_env"]
+__all__ = ["bench_env", "box_coverage"]
 
 VECTOR_SIZES = (1, 2, 8, 32)
 
 
-def _time_single(model: str, actions: np.ndarray) -> tuple[float, float, int]:
-    """(wall s, summed model wall time s, trials answered by the simulator)."""
-    env = BeadColumnEnv(model=model, budget=len(actions) + 1)
-    env.reset(seed=0)
-    env.step(np.zeros(2, np.float32))  # JIT (cache load) and first-call costs, untimed
-    env.reset(seed=0)
-    model_time, n_sim = 0.0, 0
+def _run(env: BeadColumnEnv, actions: np.ndarray, seed: int = 0) -> tuple[float, dict]:
+    env.reset(seed=seed)
+    counts: dict[str, int] = {}
     t0 = time.perf_counter()
     for a in actions:
         _, _, term, trunc, info = env.step(a)
-        model_time += info["wall_time"]
-        n_sim += info["model"] == "nonlinear"
+        counts[info["model"]] = counts.get(info["model"], 0) + 1
         if term or trunc:
             env.reset()
-    return time.perf_counter() - t0, model_time, n_sim
+    return time.perf_counter() - t0, counts
 
 
-def _time_vector(num_envs: int, actions: np.ndarray) -> float:
-    """Wall s to run ``actions`` (n_steps, num_envs, 2) through the batched vector env."""
-    venv = BeadColumnVectorEnv(num_envs=num_envs, budget=len(actions) + 1)
-    venv.reset(seed=0)
-    venv.step(np.zeros((num_envs, 2), np.float32))  # warm-up of the parallel kernel, untimed
-    venv.reset(seed=0)
-    t0 = time.perf_counter()
-    for a in actions:
-        venv.step(a)
-    return time.perf_counter() - t0
+def _mix(counts: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+
+
+def box_coverage(n: int = 10_000, seed: int = 0) -> str:
+    """Fraction of ``n`` default ``ColumnDistribution`` draws whose continuum minimum
+    min_w R^{-1} (``analysis.theory.response_minimum``) lies outside the default box."""
+    from analysis.theory import response_minimum
+
+    env = BeadColumnEnv(model="linear")
+    (g0, g1), (w0, w1) = env.gamma_range, env.omega_range
+    rng = np.random.default_rng(seed)
+    dist = ColumnDistribution()
+    g, w = np.empty(n), np.empty(n)
+    for i in range(n):
+        m = response_minimum(dist.sample(rng))
+        g[i], w[i] = m.value, m.omega
+    out = (g < g0) | (g > g1) | (w < w0) | (w > w1)
+    return (f"{n} draws (seed {seed}): min R^-1 in [{g.min():.4g}, {g.max():.4g}] at w0 in "
+            f"[{w.min():.4g}, {w.max():.4g}] rad/s; outside the box Gamma {g0:g}..{g1:g} x "
+            f"w0 {w0:g}..{w1:g}: {out.mean():.2%}; below the old floor 0.05: "
+            f"{(g < 0.05).mean():.1%}")
 
 
 def bench_env(quick: bool = False, progress: bool = True) -> str:
-    """``shakenv bench env``: env steps per second per model, and of the batched vector env.
-
-    One pool of random trials (32 quick, 128 full) is run by every configuration, so the
-    rows do the same work. Single env: each model (nonlinear, linear, continuum, auto) on
-    the pool in order; "model time" is the answering model's own wall time per step (the
-    rest is env overhead). Vector env: the nonlinear model at num_envs in (1, 2, 8, 32),
-    the same pool dealt out num_envs trials per step, one ``simulate_batch`` per step on
-    all cores; env steps/s counts sub-env steps. JIT warm-up is excluded everywhere (one
-    untimed step first).
-
-    Returns
-    -------
-    str
-        A Markdown table with a machine line.
-    """
-    from analysis.progress import progress_bar
-
-    n_pool = 32 if quick else 128
-    pool = np.random.default_rng(2024).uniform(-1, 1, (n_pool, 2)).astype(np.float32)
+    """``shakenv bench env`` (module docstring). Returns a Markdown table."""
+    n = 500 if quick else 5000
+    n_cols = 3 if quick else 20
+    rng = np.random.default_rng(2024)
+    pool = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
     lines = [f"Machine: {machine_line()}", "",
-             f"Env throughput: paper's column (N = 60), the same {n_pool} uniform random "
-             "actions for every row, JIT warm", "",
-             "| env | model | num_envs | env steps | wall (s) | env steps/s | "
-             "model time/step (ms) | simulated | vs single nonlinear |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    base = None
-    for model in progress_bar(MODELS, desc="single env", enabled=progress):
-        wall, mt, n_sim = _time_single(model, pool)
-        base = wall if model == "nonlinear" else base
-        lines.append(f"| single | {model} | 1 | {n_pool} | {wall:.3f} | {n_pool / wall:,.1f} | "
-                     f"{mt / n_pool * 1e3:.3g} | {n_sim}/{n_pool} | {base / wall:.1f}x |")
-    for n in progress_bar(VECTOR_SIZES, desc="vector env", enabled=progress):
-        wall = _time_vector(n, pool.reshape(n_pool // n, n, 2))
-        lines.append(f"| vector (batched) | nonlinear | {n} | {n_pool} | {wall:.3f} | "
-                     f"{n_pool / wall:,.1f} | | {n_pool}/{n_pool} | {base / wall:.1f}x |")
-    lines += ["", "A batch step lasts as long as its slowest simulation (low w0 costs up to "
-              "~30x a resonant drive), so the batch gains less than the core count."]
+             "| env | column | model | trials | wall (s) | env steps/s | answered by |",
+             "|---|---|---|---:|---:|---:|---|"]
+    model = get_model("curve")
+    env = BeadColumnEnv(model=model, budget=32)
+    wall, c = _run(env, pool)
+    nodes = model.stats["nodes"]
+    lines.append(f"| single, cold | paper | curve | {n} | {wall:.2f} | {n / wall:,.0f} | "
+                 f"{_mix(c)}; {nodes} onsets computed |")
+    wall, c = _run(env, pool, seed=1)
+    lines.append(f"| single, warm | paper | curve | {n} | {wall:.2f} | {n / wall:,.0f} | "
+                 f"{_mix(c)}; {model.stats['nodes'] - nodes} more onsets |")
+    for name in ("linear", "continuum"):
+        wall, c = _run(BeadColumnEnv(model=name), pool)
+        lines.append(f"| single | paper | {name} | {n} | {wall:.2f} | {n / wall:,.0f} | "
+                     f"{_mix(c)} |")
+    # randomized: a fresh column and a fresh model every 32 trials
+    dist = ColumnDistribution()
+    crng = np.random.default_rng(7)
+    t0 = time.perf_counter()
+    counts: dict[str, int] = {}
+    for j in range(n_cols):
+        col = dist.sample(crng)
+        e = BeadColumnEnv(column=col, model="curve")
+        _, c = _run(e, pool[(32 * j) % n:][:32])
+        for k, v in c.items():
+            counts[k] = counts.get(k, 0) + v
+    wall = time.perf_counter() - t0
+    lines.append(f"| single, fresh model per column | {n_cols} random | curve | {32 * n_cols} "
+                 f"| {wall:.2f} | {32 * n_cols / wall:,.1f} | {_mix(counts)} |")
+    for k in VECTOR_SIZES:
+        steps = max(n // k, 1)
+        acts = np.random.default_rng(k).uniform(-1, 1, (steps, k, 2)).astype(np.float32)
+        venv = BeadColumnVectorEnv(num_envs=k, model=model)
+        venv.reset(seed=0)
+        t0 = time.perf_counter()
+        for a in acts:
+            venv.step(a)
+        wall = time.perf_counter() - t0
+        lines.append(f"| vector, warm | paper | curve | {steps * k} | {wall:.2f} | "
+                     f"{steps * k / wall:,.0f} | num_envs = {k} |")
+    lines += ["", "Cold: the onset curve of the paper's column is built on the way (one "
+              "onset per grid node, ln-w0 spacing 0.03, each ~10-600 ms); warm: answered "
+              "from the cache except drives within the interpolant's band."]
     return "\n".join(lines)
 
 
