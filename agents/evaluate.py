@@ -50,7 +50,7 @@ __all__ = ["COLUMN_SETS", "Evaluation", "TEST_COLUMN_SEED", "column_set", "evalu
 
 TEST_COLUMN_SEED = 20_000
 COLUMN_SETS = ("paper", "randomized")
-DEFAULT_EVAL_ENV_KWARGS: dict[str, Any] = {"model": "auto"}
+DEFAULT_EVAL_ENV_KWARGS: dict[str, Any] = {}
 
 
 def held_out_columns(n: int, seed: int = TEST_COLUMN_SEED,
@@ -211,7 +211,8 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     budget : int, optional
         Trials per episode (default: the env's, 32).
     env_kwargs : dict, optional
-        JSON-style ``BeadColumnEnv`` arguments (default ``{"model": "auto"}``).
+        JSON-style ``BeadColumnEnv`` arguments (default ``{}``: the env's defaults, model
+        "curve").
     cache_dir : path or None
         Cache of the simulated minima.
     grid : MinimumGrid, optional

@@ -6,11 +6,14 @@ separating Gamma it found, ``best_gamma``. Two references judge it:
 * the theory's minimum ``min_w R^{-1}(w)`` (``analysis.theory.response_minimum``), and
 * the simulated minimum ``min_w Gamma_c(w)`` of the nonlinear column, from a dense
   ``analysis.critical.critical_curve`` over w0 with the criterion the env uses (its
-  default ``sim_options`` criterion is "force"), refined around the best grid point with a
-  bounded scalar minimisation (:func:`simulated_minimum`, cached on disk per column).
+  default ``sim_options`` criterion is "force"), by default of the periodic model (its
+  onsets are the force criterion's exact ones, continued in w0: seconds per column), the
+  time-domain model available for the check (``model="timedomain"``), refined around the
+  best grid point with a bounded scalar minimisation (:func:`simulated_minimum`, cached
+  on disk per column, model, criterion and package version).
 
 Both references are floored at the env's smallest drive ``Gmin`` (``gamma_range[0]``,
-0.05 by default): an agent cannot ask for less, so a column whose minimum lies below the
+0.002 by default): an agent cannot ask for less, so a column whose minimum lies below the
 floor is solved by any separation at ``Gmin`` (ratio 1). An episode that found no
 separation is scored as ``best_gamma = Gmax`` (``gamma_range[1]``), the value at which
 the env's reward potential ln(Gmax / b) is zero, i.e. exactly as the env values it; the
@@ -41,7 +44,7 @@ __all__ = ["EpisodeScore", "MinimumGrid", "SimulatedMinimum", "Summary", "aggreg
 
 DEFAULT_CACHE_DIR = Path("out") / "cache"
 WITHIN = 0.05  # "within 5 % of the true minimum"
-_CACHE_VERSION = 1  # bump when the way the minimum is computed changes
+_CACHE_VERSION = 2  # bump when the way the minimum is computed changes
 
 
 # --------------------------------------------------------------------------- episodes
@@ -276,6 +279,8 @@ class SimulatedMinimum:
     theory_omega, theory_gamma : float
         ``response_minimum(column)``.
     criterion : str
+    model : str
+        The model whose onsets these are ("periodic" or "timedomain").
     n_simulations : int
         Simulations run (0 when read from the cache).
     wall_time : float
@@ -298,14 +303,21 @@ class SimulatedMinimum:
     wall_time: float = field(compare=False)
     key: str = field(compare=True)
     cached: bool = field(default=False, compare=False)
+    model: str = "periodic"
 
 
 def cache_key(column: Column, *, criterion: str, omega_range: tuple[float, float],
               grid: MinimumGrid, sim_options: dict | None = None,
-              max_gamma: float | None = None) -> str:
-    """A hash of everything the simulated minimum depends on (hex, 20 characters)."""
+              max_gamma: float | None = None, model: str = "periodic") -> str:
+    """A hash of everything the simulated minimum depends on: the column, the model, the
+    criterion, the range, the grid, the options and the package version (hex, 20
+    characters)."""
+    import shakenv
+
     payload = {
         "version": _CACHE_VERSION,
+        "package": shakenv.__version__,
+        "model": model,
         "column": {k: float(v) for k, v in asdict(column).items()},
         "criterion": criterion,
         "omega_range": [float(x) for x in omega_range],
@@ -321,7 +333,7 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
                       criterion: str = "force", sim_options: dict | None = None,
                       grid: MinimumGrid | None = None, max_gamma: float = 6.0,
                       cache_dir: str | Path | None = DEFAULT_CACHE_DIR,
-                      progress: bool = False) -> SimulatedMinimum:
+                      progress: bool = False, model: str = "periodic") -> SimulatedMinimum:
     """The minimum over w0 of the simulated critical Froude number Gamma_c(w0).
 
     Parameters
@@ -342,6 +354,9 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
         Folder of the JSON cache (one file per key, ``cache_key``); None disables it.
     progress : bool
         Progress bar over the frequencies.
+    model : {"periodic", "timedomain"}
+        Whose onsets: the periodic model's (default; force criterion only) or the time
+        domain's (the check, and the geometric criterion).
 
     Returns
     -------
@@ -353,10 +368,18 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
     from analysis.theory import response_minimum
 
     grid = grid or MinimumGrid()
+    model = {"nonlinear": "timedomain"}.get(model, model)
+    if model not in ("periodic", "timedomain"):
+        raise ValueError(f"model must be 'periodic' or 'timedomain', got {model!r}")
+    if model == "periodic" and criterion != "force":
+        raise ValueError(f"model='periodic' answers the force criterion only, not "
+                         f"criterion={criterion!r}; use model='timedomain'")
     opts = {k: v for k, v in (sim_options or {}).items() if k != "criterion"}
+    if model == "periodic":
+        opts = {}  # simulate's options do not concern the orbit
     omega_range = (float(omega_range[0]), float(omega_range[1]))
     key = cache_key(column, criterion=criterion, omega_range=omega_range, grid=grid,
-                    sim_options=opts, max_gamma=max_gamma)
+                    sim_options=opts, max_gamma=max_gamma, model=model)
     path = Path(cache_dir) / f"simulated_minimum_{key}.json" if cache_dir is not None else None
     if path is not None and path.is_file():
         try:
@@ -366,13 +389,13 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
                 gammas=tuple(data["gammas"]), converged=tuple(data["converged"]),
                 theory_omega=data["theory_omega"], theory_gamma=data["theory_gamma"],
                 criterion=data["criterion"], n_simulations=0, wall_time=data["wall_time"],
-                key=key, cached=True)
+                key=key, cached=True, model=data.get("model", model))
         except (OSError, ValueError, KeyError, TypeError):
             pass  # a damaged cache entry is recomputed and overwritten
     t0 = time.perf_counter()
     theory = response_minimum(column)
     omegas = minimum_grid_omegas(column, omega_range, grid)
-    kw = {"criterion": criterion, "rtol": grid.rtol, "model": "nonlinear",
+    kw = {"criterion": criterion, "rtol": grid.rtol, "model": model,
           "max_gamma": max_gamma, "sim_options": opts or None}
     results = critical_curve(column, omegas, progress=progress, **kw)
     points = {float(r.omega): r for r in results}
@@ -406,7 +429,7 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
         converged=tuple(bool(points[w].converged) for w in ws),
         theory_omega=float(theory.omega), theory_gamma=float(theory.value),
         criterion=criterion, n_simulations=n_sims, wall_time=time.perf_counter() - t0,
-        key=key)
+        key=key, model=model)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         data = {k: v for k, v in asdict(out).items() if k not in ("cached", "n_simulations")}

@@ -30,6 +30,7 @@ from agents.score import (
 )
 from analysis.critical import critical_froude
 from shakenv import Column
+from shakenv.models.periodic.orbit import onset_orbit
 
 # A synthetic episode: the known minimum is 0.30; 0.31 is the first separating trial
 # within 5 % (0.315), the held 0.30 and the separating 0.40 do not count.
@@ -115,9 +116,10 @@ RANGE = (30.0, 500.0)
 
 
 def test_simulated_minimum_is_the_critical_curve_minimum_and_caches(tmp_path):
+    # the time-domain model (the check): exactly critical_froude's numbers
     m = simulated_minimum(TINY, omega_range=RANGE, criterion="force", grid=TINY_GRID,
-                          cache_dir=tmp_path, progress=False)
-    assert not m.cached and m.n_simulations > 0
+                          cache_dir=tmp_path, progress=False, model="timedomain")
+    assert not m.cached and m.n_simulations > 0 and m.model == "timedomain"
     om = minimum_grid_omegas(TINY, RANGE, TINY_GRID)
     np.testing.assert_array_equal(m.omegas, om)
     # oracle: critical_froude itself, with the same criterion and tolerance
@@ -130,9 +132,26 @@ def test_simulated_minimum_is_the_critical_curve_minimum_and_caches(tmp_path):
     files = list(tmp_path.glob("simulated_minimum_*.json"))
     assert len(files) == 1 and json.loads(files[0].read_text())["gamma"] == m.gamma
     again = simulated_minimum(TINY, omega_range=RANGE, criterion="force", grid=TINY_GRID,
-                              cache_dir=tmp_path)
+                              cache_dir=tmp_path, model="timedomain")
     assert again.cached and again.n_simulations == 0
     assert again == m  # every field but the cached flag and the count (compare=False)
+
+
+def test_periodic_minimum_matches_direct_onsets_and_the_time_domain(tmp_path):
+    # the default model: the periodic onsets by continuation in w0. Oracles: the onset at
+    # each w0 solved on its own (onset_orbit, no continuation) and the time-domain minimum;
+    # each is within rtol = 1e-2 of the true onset, so two of them agree to 2e-2
+    m = simulated_minimum(TINY, omega_range=RANGE, criterion="force", grid=TINY_GRID,
+                          cache_dir=tmp_path)
+    assert m.model == "periodic" and m.n_simulations == 0 and all(m.converged)
+    direct = [onset_orbit(TINY, w, rtol=1e-2).gamma for w in m.omegas]
+    np.testing.assert_allclose(m.gammas, direct, rtol=2e-2)
+    td = simulated_minimum(TINY, omega_range=RANGE, criterion="force", grid=TINY_GRID,
+                           cache_dir=None, model="timedomain")
+    assert m.gamma == pytest.approx(td.gamma, rel=2e-2)
+    with pytest.raises(ValueError, match="force criterion only"):
+        simulated_minimum(TINY, omega_range=RANGE, criterion="geometric", grid=TINY_GRID,
+                          cache_dir=None)
 
 
 def test_cache_key_depends_on_what_the_minimum_depends_on():
@@ -146,5 +165,7 @@ def test_cache_key_depends_on_what_the_minimum_depends_on():
               cache_key(TINY, criterion="force", omega_range=RANGE,
                         grid=MinimumGrid(n_dense=4, n_second=0, n_coarse=0)),
               cache_key(TINY, criterion="force", omega_range=RANGE, grid=TINY_GRID,
-                        sim_options={"periods": 8})]
-    assert len({k, *others}) == 6
+                        sim_options={"periods": 8}),
+              cache_key(TINY, criterion="force", omega_range=RANGE, grid=TINY_GRID,
+                        model="timedomain")]
+    assert len({k, *others}) == 7
