@@ -85,7 +85,7 @@ def load_agent(spec: str) -> Agent:
     if not path.exists():
         raise ValueError(f"--agent {spec!r} is neither a baseline ({', '.join(BASELINES)}) "
                          "nor an existing model path (or NAME=PATH)")
-    from agents.sb3_agents import SB3Agent
+    from agents.sb3.policy import SB3Agent
 
     return SB3Agent(path, name=name or None)
 
@@ -220,7 +220,7 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     progress : bool
         Progress bars.
     """
-    from agents.sb3_agents import build_env_kwargs
+    from agents.env_kwargs import build_env_kwargs
     from analysis.progress import progress_bar
 
     if episodes < 1:

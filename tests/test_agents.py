@@ -50,7 +50,8 @@ def _linear_minimum(col: Column, omega_range=(5.0, 500.0), floor=0.05) -> float:
 
 @pytest.fixture(scope="module")
 def linear_env():
-    return BeadColumnEnv(model="linear", timing=False)
+    # the box these tests' arithmetic assumes (the pre-issue-12 default)
+    return BeadColumnEnv(model="linear", gamma_range=(0.05, 3.0), omega_range=(5.0, 500.0))
 
 
 @pytest.mark.parametrize("name", ["random", "scan", "scripted", "bayesopt"])
@@ -128,13 +129,13 @@ def test_scripted_beats_random_and_scan_on_the_paper_column(linear_env):
     assert best["scripted"] < best["scan"] and best["scripted"] < best["random"]
 
 
-def test_baseline_on_the_auto_model_small_column():
-    """One simulated episode (N = 12: each simulation takes milliseconds)."""
-    env = BeadColumnEnv(model="auto", column=Column.paper(12), budget=12,
-                        omega_range=(30.0, 500.0))
+def test_baseline_on_the_default_model_small_column():
+    """One episode on the default "curve" model (N = 12: each onset takes milliseconds)."""
+    env = BeadColumnEnv(column=Column.paper(12), budget=12, omega_range=(30.0, 500.0))
     rec = ScriptedAgent().run(env, seed=0)
     assert rec.n_trials <= 12 and math.isfinite(rec.best_gamma)
-    assert any(t.model == "nonlinear" for t in rec.trials)
+    assert {t.model for t in rec.trials} <= {"curve", "periodic", "timedomain"}
+    assert any(t.model == "curve" for t in rec.trials)
 
 
 def test_bayesopt_is_seeded_and_beats_random_on_the_paper_column(linear_env):

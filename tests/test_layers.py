@@ -67,3 +67,49 @@ def test_importing_shakenv_loads_no_upper_layer_and_no_env_module():
                          check=True).stdout.strip()
     # the env module itself is loaded only when an env is made (string entry points)
     assert out == "[] False", out
+
+
+def test_agents_outside_the_sb3_package_import_no_rl_library():
+    # issue 15: the SB3 code lives in agents/sb3/ (hyperparams, callbacks, training,
+    # policy); evaluation, scoring, baselines and the env kwargs they share do not need it
+    code = ("import sys, agents.env_kwargs, agents.evaluate, agents.score, "
+            "agents.baselines; print(sorted(m for m in ('stable_baselines3', 'torch', "
+            "'sb3_contrib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT).stdout.strip()
+    assert out == "[]", out
+    assert sorted(p.stem for p in (ROOT / "agents" / "sb3").glob("*.py")) == [
+        "__init__", "callbacks", "hyperparams", "policy", "training"]
+
+
+def test_old_sb3_module_reexports_the_same_objects():
+    import agents.sb3 as new
+    import agents.sb3_agents as old
+
+    for name in old.__all__:
+        assert getattr(old, name) is getattr(new, name), name
+
+
+def _private_uses(path: pathlib.Path, module: str) -> list[str]:
+    """Private names imported from ``module`` and private attributes of other objects
+    (``x._name`` with x not ``self``/``cls``) used in ``path``."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module == module:
+            bad += [a.name for a in node.names if a.name.startswith("_")]
+        elif (isinstance(node, ast.Attribute) and node.attr.startswith("_")
+              and not node.attr.startswith("__")
+              and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+            bad.append(f"line {node.lineno}: .{node.attr}")
+    return bad
+
+
+def test_vector_env_uses_only_public_names_of_the_single_env(tmp_path):
+    assert _private_uses(ROOT / "shakenv" / "env" / "vector.py",
+                         "shakenv.env.bead_column") == []
+    # the check can fail
+    f = tmp_path / "v.py"
+    f.write_text("from shakenv.env.bead_column import _Trial\ndef f(env):\n"
+                 "    return env._prepare(1)\n")
+    assert len(_private_uses(f, "shakenv.env.bead_column")) == 2

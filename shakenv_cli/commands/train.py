@@ -47,7 +47,7 @@ def register(sub) -> None:
     p.add_argument("--verbose", type=count(0, 2), default=0, help="stable-baselines3 verbosity")
 
     def run(args) -> int:
-        from agents.sb3_agents import train
+        from agents.sb3.training import train
 
         check_output_dir(args.out)
         res = train(args.algo, out_dir=args.out, timesteps=args.timesteps,
