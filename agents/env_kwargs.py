@@ -101,6 +101,7 @@ def validation_columns(env_kwargs: dict[str, Any], n: int,
     dist = _distribution(env_kwargs)
     if dist is None:
         return [env_kwargs.get("column") or Column.paper()]
+    dist = dist.continuous()  # held out: never the training pool's columns
     rng = np.random.default_rng(seed)
     return [dist.sample(rng) for _ in range(n)]
 

@@ -59,7 +59,7 @@ def held_out_columns(n: int, seed: int = TEST_COLUMN_SEED,
     ``numpy.random.default_rng(seed)``: a fixed list for a given seed."""
     if n < 1:
         raise ValueError(f"n_columns must be >= 1, got {show(n)}")
-    dist = distribution or ColumnDistribution()
+    dist = (distribution or ColumnDistribution()).continuous()
     rng = np.random.default_rng(seed)
     return [dist.sample(rng) for _ in range(n)]
 

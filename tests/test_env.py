@@ -481,3 +481,21 @@ def test_env_modules_import_without_stable_baselines3():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_column_pool_is_a_fixed_finite_set_and_held_out_columns_avoid_it():
+    from agents.env_kwargs import validation_columns
+
+    dist = ColumnDistribution(pool=3, pool_seed=5)
+    pool = dist.pool_columns()
+    assert len(pool) == 3 and pool == ColumnDistribution(pool=3, pool_seed=5).pool_columns()
+    rng = np.random.default_rng(0)
+    draws = [dist.sample(rng) for _ in range(30)]
+    assert set(draws) == set(pool)  # every draw is a pool column, each one drawn
+    # the pool's columns are the continuous distribution's first draws with its seed
+    rng = np.random.default_rng(5)
+    assert pool == [dist.continuous().sample(rng) for _ in range(3)]
+    held = validation_columns({"column_distribution": dist}, 4)
+    assert not set(held) & set(pool)
+    with pytest.raises(ValueError, match="pool"):
+        ColumnDistribution(pool=0)

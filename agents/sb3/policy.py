@@ -123,7 +123,11 @@ class SB3Agent(Agent):
 
     def _policy(self, column: Column, space: DriveSpace, rng: np.random.Generator,
                 obs: np.ndarray) -> Policy:
+        state, start = None, np.ones((1,), dtype=bool)  # the LSTM's memory (RecurrentPPO)
         while True:
-            action, _ = self.model.predict(self.normalize(obs), deterministic=self.deterministic)
+            action, state = self.model.predict(self.normalize(obs), state=state,
+                                               episode_start=start,
+                                               deterministic=self.deterministic)
+            start = np.zeros((1,), dtype=bool)
             res = yield np.asarray(action, dtype=np.float64)
             obs = res.obs

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -49,6 +49,14 @@ class ColumnDistribution:
         Range of beta in m²/s. Default 10..1000 (the paper's Figs. 3-4 span).
     gravity : float
         g in m/s², fixed. Default 9.81.
+    pool : int or None
+        None (default): every draw is fresh. An integer K: ``sample`` picks one of K
+        columns drawn once from these ranges with ``numpy.random.default_rng(pool_seed)``
+        (a finite training set: a model's per-column caches, e.g. the "curve" model's
+        onset curves, then serve every episode). ``continuous()`` is the same
+        distribution without the pool (for held-out columns).
+    pool_seed : int
+        Seed of the pool (default 0).
 
     With these defaults the first resonance w_1 ~ kappa^{1/3} g^{1/6} L^{-5/6} lies between
     about 50 and 330 rad/s, inside the env's default drive range 5..500 rad/s.
@@ -61,8 +69,15 @@ class ColumnDistribution:
     kappa: tuple[float, float] = (1e4, 1e5)
     beta: tuple[float, float] = (10.0, 1000.0)
     gravity: float = 9.81
+    pool: int | None = None
+    pool_seed: int = 0
 
     def __post_init__(self) -> None:
+        if self.pool is not None:
+            object.__setattr__(self, "pool", check_int("pool", self.pool, minimum=1,
+                                                       maximum=1_000_000))
+        object.__setattr__(self, "pool_seed", check_int("pool_seed", self.pool_seed,
+                                                        minimum=0, maximum=2**63 - 1))
         object.__setattr__(self, "n_beads", _pair("n_beads", self.n_beads, integer=True))
         for name, unit in (("length", "m"), ("kappa", "m²/s²"), ("beta", "m²/s")):
             object.__setattr__(self, name, _pair(name, getattr(self, name), unit=unit))
@@ -81,8 +96,27 @@ class ColumnDistribution:
                                      f"length={length:g}, kappa={kappa:g} of the ranges is not "
                                      f"a valid column: {exc}") from None
 
+    def continuous(self) -> ColumnDistribution:
+        """The same ranges without the pool."""
+        return replace(self, pool=None)
+
+    def pool_columns(self) -> list[Column]:
+        """The pool's columns (an empty list without a pool)."""
+        if self.pool is None:
+            return []
+        cached = self.__dict__.get("_pool_columns")
+        if cached is None:
+            rng = np.random.default_rng(self.pool_seed)
+            cont = self.continuous()
+            cached = [cont.sample(rng) for _ in range(self.pool)]
+            object.__setattr__(self, "_pool_columns", cached)
+        return list(cached)
+
     def sample(self, rng: np.random.Generator) -> Column:
-        """One column, drawn with ``rng``."""
+        """One column, drawn with ``rng`` (from the pool if there is one)."""
+        if self.pool is not None:
+            cols = self.__dict__.get("_pool_columns") or self.pool_columns()
+            return cols[int(rng.integers(len(cols)))]
         u = rng.random(4)
         def logu(pair, x):
             lo, hi = pair

@@ -11,18 +11,20 @@ from shakenv_cli.common import (
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "train", help="train a stable-baselines3 agent (PPO, SAC) on shakenv/BeadColumn-v0",
+        "train", help="train a stable-baselines3 agent (PPO, SAC, RecurrentPPO)",
         description="Train PPO or SAC with the hyperparameters of agents/hyperparams/"
-        "<algo>.yml (rl-baselines3-zoo format) on the batched env (model 'auto' and columns "
-        "drawn from the default ColumnDistribution unless --env-kwargs says otherwise). "
+        "<algo>.yml (rl-baselines3-zoo format) on the batched env (columns drawn from "
+        "the default ColumnDistribution and the env's default model unless --env-kwargs "
+        "says otherwise). "
         "Writes model.zip, vecnormalize.pkl, checkpoints/, best/, eval/ and "
         "train_config.json into --out.")
-    p.add_argument("--algo", required=True, choices=["ppo", "sac"], help="algorithm")
+    p.add_argument("--algo", required=True, choices=["ppo", "sac", "rppo"],
+                   help="algorithm (rppo: sb3-contrib RecurrentPPO)")
     p.add_argument("--timesteps", type=count(1, 10**10), default=None,
                    help="total env timesteps (trials), counting resumed runs (default: the "
                    "YAML's n_timesteps)")
     p.add_argument("--env-kwargs", type=json_dict, default=None,
-                   help='BeadColumnEnv arguments as JSON over the defaults {"model": "auto", '
+                   help='BeadColumnEnv arguments as JSON over the defaults {'
                    '"column_distribution": true}, e.g. \'{"model": "auto", "budget": 32}\'')
     p.add_argument("--out", required=True, help="output folder of the model and logs")
     p.add_argument("--resume", action="store_true",
