@@ -45,10 +45,13 @@ from agents.score import (
 from shakenv.column import Column, show
 from shakenv.env import BeadColumnEnv, ColumnDistribution
 
-__all__ = ["COLUMN_SETS", "Evaluation", "TEST_COLUMN_SEED", "column_set", "evaluate_agents",
-           "held_out_columns", "load_agent", "plot_trials", "write_outputs"]
+__all__ = ["COLUMN_SETS", "Evaluation", "PRETRAINED_DIR", "TEST_COLUMN_SEED", "column_set",
+           "evaluate_agents", "held_out_columns", "load_agent", "plot_trials",
+           "write_outputs"]
 
 TEST_COLUMN_SEED = 20_000
+#: The policy shipped with the package (``--agent pretrained``; see its README.md).
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 COLUMN_SETS = ("paper", "randomized")
 DEFAULT_EVAL_ENV_KWARGS: dict[str, Any] = {}
 
@@ -74,10 +77,17 @@ def column_set(name: str, n_columns: int = 5, seed: int = TEST_COLUMN_SEED) -> l
 
 
 def load_agent(spec: str) -> Agent:
-    """A baseline by name, else a saved stable-baselines3 model by path; ``NAME=PATH``
-    names the model on the leaderboard (default: its algorithm)."""
+    """A baseline by name, "pretrained" (the policy shipped in ``agents/pretrained/``),
+    else a saved stable-baselines3 model by path; ``NAME=PATH`` names the model on the
+    leaderboard (default: its algorithm)."""
     if spec in BASELINES:
         return make_baseline(spec)
+    if spec == "pretrained":
+        if not (PRETRAINED_DIR / "model.zip").is_file():
+            raise ValueError(f"--agent pretrained: no shipped policy at {PRETRAINED_DIR}")
+        from agents.sb3.policy import SB3Agent
+
+        return SB3Agent(PRETRAINED_DIR, name="pretrained")
     name, path = None, Path(spec)
     if not path.exists() and "=" in spec:
         name, rest = spec.split("=", 1)

@@ -1,7 +1,8 @@
 """The short agents' leaderboard of ``make demo`` (``shakenv demo``): minutes, not hours.
 
 ``demo_leaderboard(out_dir)`` plays the three baselines (random, scan, scripted) for two
-episodes each on the paper's column (model "auto", budget 32), plus every trained model
+episodes each on the paper's column (the env's default model, budget 32), the shipped
+policy (``agents/pretrained``, if stable-baselines3 is installed), plus every trained model
 found at ``out_dir/models/<algo>/model.zip`` (``shakenv train --algo ppo --out
 out/models/ppo`` puts it there; nothing is trained on the spot, to keep the demo short),
 scores them against the simulated minimum of Gamma_c (computed once, ~20 s, then cached
@@ -38,6 +39,15 @@ def demo_leaderboard(out_dir: str | Path = "out", *, episodes: int = DEMO_EPISOD
     except ImportError:  # the rl extra is not installed: baselines only
         models = []
     agents += [f"{p.name}={p}" for p in models]  # named by their folder: ppo, sac, ...
+    from agents.evaluate import PRETRAINED_DIR
+
+    if models is not None and (PRETRAINED_DIR / "model.zip").is_file():
+        try:
+            import stable_baselines3  # noqa: F401, F811
+
+            agents.append("pretrained")
+        except ImportError:
+            pass
     ev = evaluate_agents(agents, column_sets=("paper",), episodes=episodes,
                          cache_dir=out / "cache", progress=progress)
     paths = write_outputs(ev, out / "agents")
