@@ -17,7 +17,7 @@ from agents.sb3.callbacks import VECNORM_NAME, make_callbacks
 from agents.sb3.hyperparams import HyperParams, _algo_class, load_hyperparams
 from shakenv.env import ENV_ID
 
-__all__ = ["CONFIG_NAME", "MODEL_NAME", "REPLAY_NAME", "TrainResult", "train"]
+__all__ = ["CONFIG_NAME", "MODEL_NAME", "REPLAY_NAME", "TrainResult", "checkpoints", "train"]
 
 CONFIG_NAME = "train_config.json"
 MODEL_NAME = "model.zip"
@@ -38,7 +38,8 @@ class TrainResult:
     config: dict = field(default_factory=dict, repr=False)
 
 
-def _checkpoints(out: Path) -> list[tuple[int, Path]]:
+def checkpoints(out: Path) -> list[tuple[int, Path]]:
+    """(timesteps, path) of the checkpoints in a training folder, sorted."""
     found = []
     for p in (out / "checkpoints").glob("rl_model_*_steps.zip"):
         m = re.fullmatch(r"rl_model_(\d+)_steps\.zip", p.name)
@@ -50,7 +51,7 @@ def _checkpoints(out: Path) -> list[tuple[int, Path]]:
 def _latest(out: Path) -> tuple[int, Path, Path | None, Path | None] | None:
     """(timesteps, model, vecnormalize, replay buffer) of the most advanced saved model."""
     cands = []
-    for steps, p in _checkpoints(out):
+    for steps, p in checkpoints(out):
         vn = p.with_name(f"rl_model_vecnormalize_{steps}_steps.pkl")
         rb = p.with_name(f"rl_model_replay_buffer_{steps}_steps.pkl")
         cands.append((steps, p, vn if vn.is_file() else None, rb if rb.is_file() else None))

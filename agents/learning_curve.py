@@ -1,0 +1,89 @@
+"""Learning curves: a training run's checkpoints played on its validation columns.
+
+``validation_curve(run_dir)`` loads every ``checkpoints/rl_model_<steps>_steps.zip`` (and
+the final ``model.zip``) of a ``shakenv train`` folder, plays each deterministically for
+one episode on each validation column recorded in its ``train_config.json`` (drawn with
+``VALIDATION_COLUMN_SEED``, disjoint from the training pool and from the leaderboard's test
+columns), and scores the episodes against each column's simulated minimum of Gamma_c
+(``agents.score.simulated_minimum``, periodic model, cached). ``plot_curves`` draws
+trials against the median (and mean) best / simulated minimum.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from agents.env_kwargs import build_env_kwargs
+from agents.score import score_episode, simulated_minimum
+from shakenv.column import Column
+from shakenv.env import BeadColumnEnv
+
+__all__ = ["plot_curves", "validation_curve"]
+
+
+def _checkpoints(run: Path) -> list[tuple[int, Path]]:
+    from agents.sb3.training import checkpoints
+
+    found = checkpoints(run)
+    cfg = json.loads((run / "train_config.json").read_text())
+    if (run / "model.zip").is_file():
+        found.append((int(cfg["num_timesteps"]), run / "model.zip"))
+    return sorted(dict(found).items())
+
+
+def validation_curve(run_dir: str | Path, *, cache_dir: str | Path = "out/cache",
+                     max_columns: int | None = None) -> list[dict]:
+    """One row per checkpoint: timesteps, median and mean best / simulated minimum, and
+    the per-column ratios (see the module docstring)."""
+    from agents.sb3.policy import SB3Agent
+
+    run = Path(run_dir)
+    cfg = json.loads((run / "train_config.json").read_text())
+    cols = [Column(**c) for c in cfg.get("validation_columns", [])][:max_columns]
+    if not cols:
+        raise ValueError(f"{run} records no validation columns")
+    kw = build_env_kwargs(cfg.get("env_kwargs", {}), defaults=False)
+    env = BeadColumnEnv(**kw)
+    g_floor, g_none = env.gamma_range
+    minima = [simulated_minimum(c, omega_range=env.omega_range, criterion=env.criterion,
+                                cache_dir=cache_dir) for c in cols]
+    rows = []
+    for steps, path in _checkpoints(run):
+        agent = SB3Agent(path)
+        ratios = []
+        for j, (col, m) in enumerate(zip(cols, minima, strict=True)):
+            rec = agent.run(env, seed=j, column=col)
+            sc = score_episode([t.gamma for t in rec.trials], [t.separated for t in rec.trials],
+                               simulated_min=m.gamma, theory_min=m.theory_gamma,
+                               gamma_floor=g_floor, gamma_none=g_none)
+            ratios.append(sc.ratio_simulated)
+        rows.append({"timesteps": steps, "median": float(np.median(ratios)),
+                     "mean": float(np.mean(ratios)), "ratios": ratios, "path": str(path)})
+    return rows
+
+
+def plot_curves(curves: dict[str, list[dict]], path: str | Path):
+    """Trials against median (solid) and mean (dashed) best / simulated minimum."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0), dpi=120, layout="constrained")
+    ax = fig.subplots()
+    for name, rows in curves.items():
+        x = [r["timesteps"] for r in rows]
+        line, = ax.plot(x, [r["median"] for r in rows], marker="o", label=f"{name} median")
+        ax.plot(x, [r["mean"] for r in rows], ls="--", color=line.get_color(),
+                label=f"{name} mean")
+    ax.axhline(1.05, color="0.5", ls=":", lw=0.8, label="target median 1.05")
+    ax.set_xlabel("training trials (env steps)")
+    ax.set_ylabel("best separating Gamma / simulated minimum")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    ax.set_title("Validation columns (seed 10000), budget 32, deterministic policy",
+                 fontsize=9)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
