@@ -35,9 +35,12 @@ def _checkpoints(run: Path) -> list[tuple[int, Path]]:
 
 
 def validation_curve(run_dir: str | Path, *, cache_dir: str | Path = "out/cache",
-                     max_columns: int | None = None) -> list[dict]:
-    """One row per checkpoint: timesteps, median and mean best / simulated minimum, and
-    the per-column ratios (see the module docstring)."""
+                     max_columns: int | None = None, env_kwargs: dict | None = None,
+                     every: int = 1) -> list[dict]:
+    """One row per checkpoint (every ``every``-th, and the last): timesteps, median and
+    mean best / simulated minimum, and the per-column ratios (see the module docstring).
+    ``env_kwargs`` (JSON-style) replace the training env's for the play, e.g.
+    ``{}`` to play a policy trained on the linear model in the default exact env."""
     from agents.sb3.policy import SB3Agent
 
     run = Path(run_dir)
@@ -45,13 +48,18 @@ def validation_curve(run_dir: str | Path, *, cache_dir: str | Path = "out/cache"
     cols = [Column(**c) for c in cfg.get("validation_columns", [])][:max_columns]
     if not cols:
         raise ValueError(f"{run} records no validation columns")
-    kw = build_env_kwargs(cfg.get("env_kwargs", {}), defaults=False)
+    raw = cfg.get("env_kwargs", {}) if env_kwargs is None else env_kwargs
+    kw = build_env_kwargs(raw, defaults=False)
+    kw.pop("column_distribution", None)
+    kw.pop("column", None)
     env = BeadColumnEnv(**kw)
     g_floor, g_none = env.gamma_range
     minima = [simulated_minimum(c, omega_range=env.omega_range, criterion=env.criterion,
                                 cache_dir=cache_dir) for c in cols]
     rows = []
-    for steps, path in _checkpoints(run):
+    points = _checkpoints(run)
+    points = [p for i, p in enumerate(points) if i % every == 0 or i == len(points) - 1]
+    for steps, path in points:
         agent = SB3Agent(path)
         ratios = []
         for j, (col, m) in enumerate(zip(cols, minima, strict=True)):

@@ -25,7 +25,7 @@ from agents.baselines import DriveSpace
 from shakenv import Column, Drive, periodic_orbit
 from shakenv.env import ENV_ID, BeadColumnEnv, ColumnDistribution, register_envs
 from shakenv.env.vector import BeadColumnVectorEnv, make_sb3_vec_env
-from shakenv.models import AutoModel
+from shakenv.models import AutoModel, PeriodicModel
 from shakenv.models.periodic.orbit import onset_orbit
 
 matplotlib.use("Agg")
@@ -388,6 +388,26 @@ def test_curve_verdicts_are_the_periodic_models(column, omegas):
             err = info["margin_error"] * gc / info["gamma"]
             assert abs(math.log(gc / ref.gamma)) <= err + 2e-6, (w, s, gc, ref.gamma, err)
     assert decided >= 12
+
+
+def test_curve_verdicts_at_uniform_random_drives_are_the_periodic_models():
+    # oracle: PeriodicModel.evaluate at each drive on its own (the orbit at the drive, or
+    # the onset at its w0 beyond the orbit's existence), where it converged; the verdict
+    # is a sign, so no tolerance: a drive within either side's error would be excluded,
+    # and none of these 40 is
+    env = BeadColumnEnv(column=SMALL, omega_range=(80.0, 200.0))
+    env.reset(seed=0)
+    ref = PeriodicModel(rtol=1e-3)
+    compared = 0
+    for a in _actions(11, 40):
+        info = env.step(a)[4]
+        ans = ref.evaluate(SMALL, Drive.from_froude(info["gamma"], info["omega"]))
+        if ans.converged:
+            compared += 1
+            assert info["separated"] is ans.separated, (info, ans.message)
+        if info["trials_left"] == 0:
+            env.reset(seed=0)
+    assert compared >= 30
 
 
 def test_episode_memory_is_the_tightest_bracket():

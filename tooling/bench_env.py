@@ -65,15 +65,24 @@ def box_coverage(n: int = 10_000, seed: int = 0) -> str:
             f"{(g < 0.05).mean():.1%}")
 
 
-def bench_env(quick: bool = False, progress: bool = True) -> str:
-    """``shakenv bench env`` (module docstring). Returns a Markdown table."""
-    n = 500 if quick else 5000
-    n_cols = 3 if quick else 20
+def bench_env(quick: bool = False, progress: bool = True, echo: bool = False) -> str:
+    """``shakenv bench env`` (module docstring). Returns a Markdown table; ``echo`` prints
+    each row as it is measured."""
+    n = 500 if quick else 3000
+    n_cols = 2 if quick else 4
     rng = np.random.default_rng(2024)
     pool = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-    lines = [f"Machine: {machine_line()}", "",
-             "| env | column | model | trials | wall (s) | env steps/s | answered by |",
-             "|---|---|---|---:|---:|---:|---|"]
+    class _Lines(list):
+        def append(self, row: str) -> None:
+            super().append(row)
+            if echo:
+                print(row, flush=True)
+
+    lines = _Lines()
+    for row in (f"Machine: {machine_line()}", "",
+                "| env | column | model | trials | wall (s) | env steps/s | answered by |",
+                "|---|---|---|---:|---:|---:|---|"):
+        lines.append(row)
     model = get_model("curve")
     env = BeadColumnEnv(model=model, budget=32)
     wall, c = _run(env, pool)
@@ -119,4 +128,4 @@ def bench_env(quick: bool = False, progress: bool = True) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    print(bench_env(quick=True))
+    print(bench_env(quick=True, echo=True))

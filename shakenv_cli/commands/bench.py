@@ -56,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         else:
             from tooling.bench_env import bench_env
 
-            print(bench_env(quick=args.quick))
+            bench_env(quick=args.quick, echo=True)
         return 0
 
     p.set_defaults(func=run)
