@@ -45,6 +45,8 @@ __all__ = ["EpisodeScore", "MinimumGrid", "SimulatedMinimum", "Summary", "aggreg
 DEFAULT_CACHE_DIR = Path("out") / "cache"
 WITHIN = 0.05  # "within 5 % of the true minimum"
 _CACHE_VERSION = 2  # bump when the way the minimum is computed changes
+#: the periodic model's minimum skips grid frequencies below this times w_1
+LOWEST_PERIODIC_RATIO = 0.25
 
 
 # --------------------------------------------------------------------------- episodes
@@ -395,6 +397,16 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
     t0 = time.perf_counter()
     theory = response_minimum(column)
     omegas = minimum_grid_omegas(column, omega_range, grid)
+    if model == "periodic":
+        # the orbit needs ~2 w_1 / w0 harmonics and its onset costs seconds to minutes
+        # below ~w_1 / 4, where Gamma_c -> 1 lies far above the minimum near the
+        # resonance (e.g. 0.89 at 49 rad/s against 0.13 at w_1 = 212 rad/s): the coarse
+        # points there are left out (the time domain keeps them)
+        from shakenv.models.linear import eigenfrequencies
+
+        w1 = float(eigenfrequencies(column, "extremes")[0])
+        keep = omegas >= LOWEST_PERIODIC_RATIO * w1
+        omegas = omegas[keep] if keep.any() else omegas
     kw = {"criterion": criterion, "rtol": grid.rtol, "model": model,
           "max_gamma": max_gamma, "sim_options": opts or None}
     results = critical_curve(column, omegas, progress=progress, **kw)
