@@ -12,6 +12,7 @@ trials against the median (and mean) best / simulated minimum.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from agents.score import score_episode, simulated_minimum
 from shakenv.column import Column
 from shakenv.env import BeadColumnEnv
 
-__all__ = ["plot_curves", "validation_curve"]
+__all__ = ["eval_callback_curve", "plot_curves", "validation_curve"]
 
 
 def _checkpoints(run: Path) -> list[tuple[int, Path]]:
@@ -95,3 +96,41 @@ def plot_curves(curves: dict[str, list[dict]], path: str | Path):
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     return path
+
+
+def eval_callback_curve(run_dir: str | Path, config: str | Path | None = None) -> list[dict]:
+    """The training's own evaluations (``eval/evaluations.npz`` of SB3's EvalCallback on
+    the validation columns, in the training env) as best / that env's minimum.
+
+    An episode's return is ln(Gmax / b) - c budget (the env's telescoping reward; a
+    failed search counts b = Gmax), so b = Gmax exp(-(R + c budget)). Evaluation k plays
+    episode i on validation column (9 k + i) mod n for n = 8 columns (``HeldOutColumns``
+    advances once per reset: one reset before the episodes and one after each). For a
+    linear-model training env the minimum is the linear model's, min_w 1 / |W_N(w)| on
+    a 4001-point log grid over the env's range, floored at Gmin. ``config``: a
+    ``train_config.json`` with the same validation columns and env, for a run stopped
+    before it wrote its own.
+    """
+    from shakenv.models.linear import linear_response
+
+    run = Path(run_dir)
+    cfg = json.loads(Path(config or run / "train_config.json").read_text())
+    cols = [Column(**c) for c in cfg["validation_columns"]]
+    kw = build_env_kwargs(cfg.get("env_kwargs", {}), defaults=False)
+    if kw.get("model") != "linear":
+        raise ValueError("eval_callback_curve needs a linear-model training env")
+    env = BeadColumnEnv(**{k: v for k, v in kw.items() if k != "column_distribution"})
+    g_min, g_max = env.gamma_range
+    om = np.geomspace(*env.omega_range, 4001)
+    mins = [max(float(np.min(1.0 / np.abs(linear_response(c, om)))), g_min) for c in cols]
+    data = np.load(run / "eval" / "evaluations.npz")
+    n = len(cols)
+    rows = []
+    for k, (steps, res) in enumerate(zip(data["timesteps"], data["results"], strict=True)):
+        ratios = []
+        for i, ret in enumerate(res):
+            b = min(g_max * math.exp(-(float(ret) + env.trial_cost * env.budget)), g_max)
+            ratios.append(b / mins[(9 * k + i) % n] if n == 8 else math.nan)
+        rows.append({"timesteps": int(steps), "median": float(np.median(ratios)),
+                     "mean": float(np.mean(ratios)), "ratios": ratios})
+    return rows
