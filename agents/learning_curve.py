@@ -74,8 +74,10 @@ def validation_curve(run_dir: str | Path, *, cache_dir: str | Path = "out/cache"
     return rows
 
 
-def plot_curves(curves: dict[str, list[dict]], path: str | Path):
-    """Trials against median (solid) and mean (dashed) best / simulated minimum."""
+def plot_curves(curves: dict[str, list[dict]], path: str | Path, *,
+                ylabel: str = "best separating Gamma / simulated minimum",
+                title: str = "Validation columns (seed 10000), budget 32, deterministic policy"):
+    """Trials against median (solid) and mean (dashed) best / minimum."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6.4, 4.0), dpi=120, layout="constrained")
@@ -87,11 +89,10 @@ def plot_curves(curves: dict[str, list[dict]], path: str | Path):
                 label=f"{name} mean")
     ax.axhline(1.05, color="0.5", ls=":", lw=0.8, label="target median 1.05")
     ax.set_xlabel("training trials (env steps)")
-    ax.set_ylabel("best separating Gamma / simulated minimum")
+    ax.set_ylabel(ylabel)
     ax.set_yscale("log")
     ax.legend(fontsize=7)
-    ax.set_title("Validation columns (seed 10000), budget 32, deterministic policy",
-                 fontsize=9)
+    ax.set_title(title, fontsize=9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
