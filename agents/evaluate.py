@@ -45,12 +45,15 @@ from agents.score import (
 from shakenv.column import Column, show
 from shakenv.env import BeadColumnEnv, ColumnDistribution
 
-__all__ = ["COLUMN_SETS", "Evaluation", "TEST_COLUMN_SEED", "column_set", "evaluate_agents",
-           "held_out_columns", "load_agent", "plot_trials", "write_outputs"]
+__all__ = ["COLUMN_SETS", "Evaluation", "PRETRAINED_DIR", "TEST_COLUMN_SEED", "column_set",
+           "evaluate_agents", "held_out_columns", "load_agent", "plot_trials",
+           "write_outputs"]
 
 TEST_COLUMN_SEED = 20_000
+#: The policy shipped with the package (``--agent pretrained``; see its README.md).
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 COLUMN_SETS = ("paper", "randomized")
-DEFAULT_EVAL_ENV_KWARGS: dict[str, Any] = {"model": "auto"}
+DEFAULT_EVAL_ENV_KWARGS: dict[str, Any] = {}
 
 
 def held_out_columns(n: int, seed: int = TEST_COLUMN_SEED,
@@ -59,7 +62,7 @@ def held_out_columns(n: int, seed: int = TEST_COLUMN_SEED,
     ``numpy.random.default_rng(seed)``: a fixed list for a given seed."""
     if n < 1:
         raise ValueError(f"n_columns must be >= 1, got {show(n)}")
-    dist = distribution or ColumnDistribution()
+    dist = (distribution or ColumnDistribution()).continuous()
     rng = np.random.default_rng(seed)
     return [dist.sample(rng) for _ in range(n)]
 
@@ -74,10 +77,17 @@ def column_set(name: str, n_columns: int = 5, seed: int = TEST_COLUMN_SEED) -> l
 
 
 def load_agent(spec: str) -> Agent:
-    """A baseline by name, else a saved stable-baselines3 model by path; ``NAME=PATH``
-    names the model on the leaderboard (default: its algorithm)."""
+    """A baseline by name, "pretrained" (the policy shipped in ``agents/pretrained/``),
+    else a saved stable-baselines3 model by path; ``NAME=PATH`` names the model on the
+    leaderboard (default: its algorithm)."""
     if spec in BASELINES:
         return make_baseline(spec)
+    if spec == "pretrained":
+        if not (PRETRAINED_DIR / "model.zip").is_file():
+            raise ValueError(f"--agent pretrained: no shipped policy at {PRETRAINED_DIR}")
+        from agents.sb3.policy import SB3Agent
+
+        return SB3Agent(PRETRAINED_DIR, name="pretrained")
     name, path = None, Path(spec)
     if not path.exists() and "=" in spec:
         name, rest = spec.split("=", 1)
@@ -85,7 +95,7 @@ def load_agent(spec: str) -> Agent:
     if not path.exists():
         raise ValueError(f"--agent {spec!r} is neither a baseline ({', '.join(BASELINES)}) "
                          "nor an existing model path (or NAME=PATH)")
-    from agents.sb3_agents import SB3Agent
+    from agents.sb3.policy import SB3Agent
 
     return SB3Agent(path, name=name or None)
 
@@ -211,7 +221,8 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     budget : int, optional
         Trials per episode (default: the env's, 32).
     env_kwargs : dict, optional
-        JSON-style ``BeadColumnEnv`` arguments (default ``{"model": "auto"}``).
+        JSON-style ``BeadColumnEnv`` arguments (default ``{}``: the env's defaults, model
+        "curve").
     cache_dir : path or None
         Cache of the simulated minima.
     grid : MinimumGrid, optional
@@ -219,7 +230,7 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
     progress : bool
         Progress bars.
     """
-    from agents.sb3_agents import build_env_kwargs
+    from agents.env_kwargs import build_env_kwargs
     from analysis.progress import progress_bar
 
     if episodes < 1:
