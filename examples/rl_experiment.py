@@ -9,7 +9,7 @@ minimal fluidizing drive of a column, evaluate it against the baselines, plot th
 
 What it does, and with which library pieces:
 
-1. **Train** with ``agents.sb3_agents.train`` (PPO or SAC from stable-baselines3, the
+1. **Train** with ``agents.sb3.train`` (PPO or SAC from stable-baselines3, the
    zoo-style hyperparameters of ``agents/hyperparams``, for PPO ``ppo_tuned.yml``, whose
    larger learning rate and narrower initial policy learn faster here; VecNormalize; an
    evaluation callback) on ``shakenv/BeadColumn-v0`` with one fixed column, the paper's,
@@ -18,19 +18,20 @@ What it does, and with which library pieces:
 2. **The reference**: the minimum over w0 of Gamma_c(w0) under the env's model, from
    ``shakenv.testing.onset_minimum`` (the curve on a grid, refined), and the theory's
    min R^{-1} (``analysis.theory.response_minimum``).
-3. **Evaluate** the trained policy (``agents.sb3_agents.SB3Agent``) and the baselines of
+3. **Evaluate** the trained policy (``agents.sb3.SB3Agent``) and the baselines of
    ``agents.baselines`` (random search, the paper's scan, the theory-guided scripted
    search) for a few episodes each; score each episode with ``agents.score``.
 4. **Plot** the agents' trials in the drive plane over Gamma_c(w0), and the learning
    curve (the evaluation callback's best Gamma against training trials).
 
-The env's model is the discrete linear model by default (``--model linear``): it answers a
-trial in ~0.1 ms, so a minute buys ~10^5 trials, and its minimum is exact for itself. That
-is the env's physics only to first order: the nonlinear onset lies 0-20 % above it near the
-resonance (physics.md section 5). The time-domain model ("nonlinear", "auto") costs
-~10-100 ms per trial: a minute of it teaches an agent nothing (``docs/leaderboard.md`` has
-the 15-minute runs); its minimum comes from ``agents.score.simulated_minimum`` (~20 s per
-column, cached under ``--out``).
+This script's env model is the discrete linear model (``--model linear``): it answers a
+trial in ~0.5 ms, so a minute buys ~10^5 trials, and its minimum is exact for itself. That
+is the physics only to first order: the nonlinear onset lies 0-20 % above it near the
+resonance (docs/physics.md section 4). The env's own default, the exact "curve" model
+(periodic onsets cached per column), answers ~400 trials/s once a column's curve is built,
+but building it costs minutes per fresh column (README, "The environment"); the
+time-domain model ("timedomain") costs ~10-100 ms per trial. Their minimum comes from
+``agents.score.simulated_minimum`` (cached under ``--out``).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.baselines import make_baseline
-from agents.sb3_agents import HYPERPARAMS_DIR, SB3Agent, train
+from agents.sb3 import HYPERPARAMS_DIR, SB3Agent, train
 from agents.score import aggregate_scores, score_episode, simulated_minimum
 from analysis.theory import inverse_response, response_minimum
 from shakenv import Column
