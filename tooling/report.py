@@ -101,8 +101,9 @@ def _to_csv(cols: np.ndarray) -> str:
 
 def critical_table(column: Column, omegas=(50.0, 100.0, 120.0, 150.0, 180.0),
                    rtol: float = 1e-3, progress: bool = True) -> str:
-    """Markdown table: R^{-1} (continuum, discrete linear) and the simulated Gamma_c
-    (geometric and force criteria, brent to ``rtol``) with their deviations from theory."""
+    """Markdown table: R^{-1} (continuum, discrete linear) and the nonlinear Gamma_c
+    (geometric and force criteria to ``rtol``, by ``auto``: the header names the models
+    that answered) with their deviations from theory."""
     from analysis.critical import critical_curve, linear_threshold
 
     om = np.asarray(omegas, dtype=float)
@@ -110,7 +111,11 @@ def critical_table(column: Column, omegas=(50.0, 100.0, 120.0, 150.0, 180.0),
     force = critical_curve(column, om, rtol=rtol, criterion="force", progress=progress)
     cont = theory.inverse_response(column, om)
     lin = linear_threshold(column, om)
-    lines = [f"Column: {column.describe()}; Gamma_c by time integration (brent, rtol {rtol:g}).",
+    def models(results) -> str:
+        return " / ".join(dict.fromkeys(r.model for r in results))
+
+    lines = [f"Column: {column.describe()}; Gamma_c to rtol {rtol:g} by model auto: "
+             f"geometric answered by {models(geo)}, force by {models(force)}.",
              "",
              f"| w0 (rad/s) | R^-1 continuum | R^-1 linear (N = {column.n_beads}) | "
              "Gamma_c geometric | Gamma_c force | geometric vs theory | force vs theory |",

@@ -14,9 +14,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("figures", help="write the paper's figures (PNG and PDF)",
                        description="Write figures as PNG and PDF into --out and print the "
                        "paths. fig1: the paper's Fig. 1 from theory, the linear model, "
-                       "simulation and the periodic model (~3 min on 2 cores); response: "
-                       "the periodic orbits' nonlinear response with folds (~3 min); fig2, "
-                       "fig3, fig4: the theory's Figs. 2-4 (seconds).")
+                       "simulation and the periodic model, and response: the periodic orbits' "
+                       "nonlinear response with folds (about a minute together on 2 idle "
+                       "cores, several on a loaded machine); fig2, fig3, fig4: the theory's "
+                       "Figs. 2-4 (seconds).")
     p.add_argument("--out", required=True, help="output folder (created if missing)")
     p.add_argument("--only", nargs="+", metavar="NAME", default=None,
                    help="figure names to write (default: all)")
