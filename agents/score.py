@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from shakenv.column import Column, show
+from shakenv.models import ALIASES
 
 __all__ = ["EpisodeScore", "MinimumGrid", "SimulatedMinimum", "Summary", "aggregate_scores",
            "cache_key", "median_trials", "minimum_grid_omegas", "score_episode",
@@ -370,7 +371,7 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
     from analysis.theory import response_minimum
 
     grid = grid or MinimumGrid()
-    model = {"nonlinear": "timedomain"}.get(model, model)
+    model = ALIASES.get(model, model)
     if model not in ("periodic", "timedomain"):
         raise ValueError(f"model must be 'periodic' or 'timedomain', got {model!r}")
     if model == "periodic" and criterion != "force":

@@ -19,7 +19,6 @@ Tables (no timed asserts; every ratio against a baseline measured in the same pr
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -30,6 +29,7 @@ from shakenv import Column, Drive
 from shakenv.models.periodic.orbit import onset_orbit
 from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
 from tooling.bench import machine_line
+from tooling.workprecision import best_of
 
 __all__ = ["bench_periodic"]
 
@@ -37,27 +37,17 @@ OMEGA = 120.0
 CURVE_FROM = 40.0  # rad/s: the lowest frequency of the critical-curve table
 
 
-def _best(fn, repeat: int):
-    best = math.inf
-    out = None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return out, best
-
-
 def _speed_table(col: Column, quick: bool) -> tuple[list[str], float]:
     ref = onset_orbit(col, OMEGA, rtol=1e-10, stability=False).gamma
     onset_orbit(col, OMEGA, rtol=1e-3)  # JIT warm-up
     lines = ["| model | rtol | Gamma_c | error vs reference | wall time (ms) | ratio to the "
              "time-domain search at rtol 1e-5 |", "|---|---:|---:|---:|---:|---:|"]
-    td, td_wall = _best(lambda: critical_froude(col, OMEGA, rtol=1e-5, criterion="force",
+    td, td_wall = best_of(lambda: critical_froude(col, OMEGA, rtol=1e-5, criterion="force",
                                                 model="timedomain"), 1 if quick else 2)
     rows = [("time-domain search (brent)", 1e-5, td.gamma, td_wall)]
     for rtol in ((1e-3, 1e-5) if quick else (1e-3, 1e-5, 1e-8)):
         for stab in (False, True):
-            r, wall = _best(lambda rtol=rtol, stab=stab: onset_orbit(
+            r, wall = best_of(lambda rtol=rtol, stab=stab: onset_orbit(
                 col, OMEGA, rtol=rtol, stability=stab), 3 if quick else 7)
             name = "periodic (onset_orbit)" + (", with Floquet check" if stab else "")
             rows.append((name, rtol, r.gamma, wall))
@@ -89,7 +79,7 @@ def _scaling_table(quick: bool) -> list[str]:
     for n in tqdm(ns, desc="Gamma_c vs N", leave=False, disable=quick):
         col = Column.paper(n)
         onset_orbit(col, OMEGA, rtol=1e-4, stability=False) if n <= 100 else None
-        r, wall = _best(lambda col=col: onset_orbit(col, OMEGA, rtol=1e-4, stability=False),
+        r, wall = best_of(lambda col=col: onset_orbit(col, OMEGA, rtol=1e-4, stability=False),
                         3 if n <= 300 else 1)
         walls.append(wall)
         lines.append(f"| {n} | {r.gamma:.6f} | {r.orbit.harmonics} | {r.factorizations} | "
@@ -107,7 +97,7 @@ def _work_precision(col: Column, ref: float, quick: bool) -> tuple[list[str], li
              "|---|---|---:|---:|---:|"]
     points = []
     for h in ((6, 12, 24) if quick else (6, 8, 12, 16, 24, 32, 48)):
-        r, wall = _best(lambda h=h: onset_orbit(col, OMEGA, harmonics=h, stability=False), 3)
+        r, wall = best_of(lambda h=h: onset_orbit(col, OMEGA, harmonics=h, stability=False), 3)
         points.append(WorkPoint("gamma_c_force", "periodic (setting: H)", f"H = {h}",
                                 abs(r.gamma / ref - 1), wall, r.factorizations))
     lim = stability_limits(col)["elastic"]

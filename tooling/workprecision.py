@@ -35,7 +35,8 @@ from tooling.bench import (
     shakenv_response,
 )
 
-__all__ = ["WorkPoint", "plot_work_precision", "work_precision", "scaling", "write_report"]
+__all__ = ["WorkPoint", "best_of", "plot_work_precision", "work_precision", "scaling",
+           "write_report"]
 
 OMEGA = 120.0
 
@@ -50,7 +51,8 @@ class WorkPoint:
     cost: int  # steps, nfev or simulations
 
 
-def _best_of(fn, repeat):
+def best_of(fn, repeat: int):
+    """(the last result of ``fn()``, the shortest of ``repeat`` wall times in s)."""
     best, out = math.inf, None
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -72,7 +74,7 @@ def _response_points(col: Column, quick: bool, bar) -> list[WorkPoint]:
     shakenv_response(col, drive, "imex", None)  # JIT warm-up
     shakenv_response(col, drive, "verlet", 0.5 * ex)
     for name, dt, m in runs:
-        (resp, _, steps), wall = _best_of(
+        (resp, _, steps), wall = best_of(
             lambda dt=dt, m=m: shakenv_response(col, drive, m, dt), 3)
         pts.append(WorkPoint("response", name, f"dt={dt:.2e}", abs(ref / abs(resp) - 1),
                              wall, steps))
@@ -83,14 +85,14 @@ def _response_points(col: Column, quick: bool, bar) -> list[WorkPoint]:
         for rt in rtols:
             if m in ("RK45", "DOP853") and rt < 1e-6:
                 continue  # explicit RK at this stiffness: minutes per point, no new information
-            (resp, _, nfev), wall = _best_of(
+            (resp, _, nfev), wall = best_of(
                 lambda m=m, rt=rt: scipy_response(col, drive, m, rt), 1)
             pts.append(WorkPoint("response", f"scipy {m}", f"rtol={rt:g}",
                                  abs(ref / abs(resp) - 1), wall, nfev))
             bar.update(1)
-    _, wall = _best_of(lambda: linear_response(col, OMEGA), 20)
+    _, wall = best_of(lambda: linear_response(col, OMEGA), 20)
     pts.append(WorkPoint("response", "linear model", "-", 1e-16, wall, 0))
-    _, wall = _best_of(lambda: continuum_inverse_response(col, OMEGA), 20)
+    _, wall = best_of(lambda: continuum_inverse_response(col, OMEGA), 20)
     pts.append(WorkPoint("response", "continuum theory", "-",
                          abs(continuum_inverse_response(col, OMEGA) * ref - 1), wall, 0))
     return pts
@@ -136,7 +138,7 @@ def _gamma_points(col: Column, quick: bool, bar) -> tuple[list[WorkPoint], float
             bar.update(1)
     for name, fn in (("linear model", lambda: linear_threshold(col, OMEGA)),
                      ("continuum theory", lambda: continuum_inverse_response(col, OMEGA))):
-        val, wall = _best_of(fn, 20)
+        val, wall = best_of(fn, 20)
         pts.append(WorkPoint("gamma_c", name, "-", abs(val / ref - 1), wall, 0))
     return pts, ref, abs(ref4 / ref - 1)
 
@@ -180,7 +182,7 @@ def scaling(quick: bool = False, progress: bool = True) -> tuple[list[dict], dic
                 return shakenv_response(col, d, m, dt, transient_periods=0, periods=1)
 
             once()  # JIT warm-up
-            _, wall = _best_of(once, 2)
+            _, wall = best_of(once, 2)
             row[f"{name}_per_s"] = wall / d.period
         if n <= (300 if quick else 1000):
             _, wall, _ = scipy_response(col, d, "Radau", 1e-4, transient_periods=0, periods=1)

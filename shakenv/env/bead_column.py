@@ -28,7 +28,7 @@ from gymnasium import spaces
 from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
 from shakenv.drive import Drive
 from shakenv.env.distribution import ColumnDistribution, _pair
-from shakenv.models import Answer, Model, get_model, model_names
+from shakenv.models import ALIASES, Answer, Model, get_model, model_names
 from shakenv.models.linear import linear_response
 from shakenv.models.timedomain import SIM_OPTIONS, TimeDomainModel
 from shakenv.models.timedomain.simulate import check_options, simulate
@@ -139,7 +139,7 @@ def build_model(model, model_options: dict | None, sim_options: dict) -> Model:
             raise ValueError("model_options cannot be passed with a model instance")
         return model
     name = model if isinstance(model, str) else getattr(model, "name", None)
-    name = {"nonlinear": "timedomain"}.get(name, name)
+    name = ALIASES.get(name, name)
     if sim and name == "timedomain":
         opts = {**sim, **opts}
     elif sim and name == "curve":

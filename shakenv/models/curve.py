@@ -203,6 +203,10 @@ class CurveModel(Model):
             cur.grid[k] = node
         return node
 
+    def _cell(self, omega: float) -> int:
+        """Index k of the grid cell [exp(k h), exp((k + 1) h)) that holds omega."""
+        return math.floor(math.log(omega) / self.config["spacing"] + 1e-12)
+
     def interpolate(self, column: Column, omega: float, build: bool = True):
         """(ln Gamma_c, band) at omega from the nodes, or None where they cannot say.
 
@@ -211,7 +215,7 @@ class CurveModel(Model):
         cur = self.curve(column)
         h = self.config["spacing"]
         x = math.log(omega)
-        k = math.floor(x / h + 1e-12)
+        k = self._cell(omega)
         if build:
             for j in (k - 1, k, k + 1, k + 2):
                 if math.exp(j * h) >= self.node_range(column):
@@ -234,9 +238,6 @@ class CurveModel(Model):
         return q - math.log(lin), band
 
     # ------------------------------------------------------------------ the contract
-    def supports(self, column: Column, omega: float, criterion: str) -> str | None:
-        return super().supports(column, omega, criterion)
-
     def _from_onset(self, lng: float, band: float, drive: Drive, gamma: float, who: str,
                     t0: float, msg: str) -> Answer:
         gc = math.exp(lng)
@@ -267,8 +268,7 @@ class CurveModel(Model):
             # near the curve: the onset at this very frequency (not where the cell's grid
             # nodes failed: the onset would fail there too)
             cur = self.curve(column)
-            h = self.config["spacing"]
-            k = math.floor(math.log(omega) / h + 1e-12)
+            k = self._cell(omega)
             cell = [cur.grid.get(j) for j in (k, k + 1)]
             node = None
             if all(n is not None and n.ok for n in cell):

@@ -26,11 +26,10 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import eigh_tridiagonal
 
 from shakenv.column import Column, check_positive
 from shakenv.drive import Drive
-from shakenv.models.linear import linear_response
+from shakenv.models.linear import eigenfrequencies, linear_response
 from shakenv.models.periodic import kernels as PK
 
 __all__ = ["PeriodicOrbit", "periodic_orbit", "onset_orbit", "OnsetOrbit", "lowest_supported_omega",
@@ -56,13 +55,8 @@ HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
 # --------------------------------------------------------------------------- helpers
 @lru_cache(maxsize=512)
 def lowest_frequency(column: Column) -> float:
-    """Lowest eigenfrequency w_1 (rad/s) of the linearised discrete column."""
-    s = column.linear_stiffnesses
-    diag = s + np.append(s[1:], 0.0)
-    if column.n_beads == 1:
-        return math.sqrt(float(diag[0]))
-    val = eigh_tridiagonal(diag, -s[1:], eigvals_only=True, select="i", select_range=(0, 0))
-    return math.sqrt(float(val[0]))
+    """Lowest eigenfrequency w_1 (rad/s) of the linearised discrete column (cached)."""
+    return float(eigenfrequencies(column, "extremes")[0])
 
 
 @lru_cache(maxsize=64)
