@@ -222,6 +222,44 @@ def test_a_lower_contact_that_unloads_first_is_not_an_onset():
     assert res.model == "timedomain" and res.converged
 
 
+def test_an_onset_root_a_hair_below_zero_is_still_an_onset():
+    # found in issue 12's env profile: on the paper's column at w0 = e^(135 x 0.03) =
+    # 57.4 rad/s the bordered Newton stops at a top margin of -1.1e-9 (its step tolerance),
+    # which the orbit's own contacts_hold (tolerance 1e-9) read as "the force criterion
+    # fired", so the onset was refused and the curve model's cell left to the fallback.
+    # At an onset only the contacts below the top can unload first. Oracle:
+    # a refined onset and the orbit just below it.
+    omega = math.exp(135 * 0.03)
+    on = onset_orbit(PAPER, omega, rtol=1e-3, stability=False)
+    assert on.converged and on.orbit.contacts_hold, on.message
+    assert on.orbit.min_lower_contact_force > 0 and abs(on.orbit.margin_force) < 1e-8
+    # oracle: a refined onset (rtol 1e-7, four times the harmonics) within the coarse one's
+    # error bound, and the orbit just below the refined root holds everywhere
+    ref = onset_orbit(PAPER, omega, rtol=1e-7, stability=False)
+    assert ref.converged and abs(on.gamma / ref.gamma - 1) <= on.error_bound
+    below = periodic_orbit(PAPER, Drive(ref.amplitude * (1 - 1e-4), omega), rtol=1e-6,
+                           stability=False)
+    assert below.contacts_hold and below.margin_force > 0
+
+
+def test_floquet_survives_an_onset_whose_top_overlap_nearly_vanishes():
+    # found on a default ColumnDistribution draw (beta = 15 m²/s, weakly damped): at
+    # 46.5 rad/s the onset orbit's top overlap falls to 1 + e ~ 2e-8 on the samples and
+    # below 0 on the interpolant between them; the tangent coefficients overflowed and the
+    # Floquet propagation raised ZeroDivisionError out of onset_orbit. Now the overlap is
+    # floored there; the verdict must be a number (a weakly damped column's multipliers
+    # lie inside the unit circle but well away from 0) or an explicit "not determined".
+    col = Column(n_beads=30, length=0.4537648279012741, kappa=65196.71900247444,
+                 beta=15.269748506714224)
+    omega = math.exp(128 * 0.03)
+    on = onset_orbit(col, omega, rtol=1e-3, stability=True)
+    orb = on.orbit
+    if orb.stable is None:
+        assert "stability not determined" in on.message and not on.converged
+    else:
+        assert 0.0 < orb.floquet_max < 1.0
+
+
 def test_an_orbit_with_a_pulling_lower_contact_decides_nothing():
     # found in review: two beads at 300 rad/s just above the periodic "onset" (where the
     # bottom contact already pulls). The top margin is negative there, but the physical

@@ -319,7 +319,9 @@ class PeriodicOrbit:
     contacts_hold : bool
         Every contact stays closed with a non-negative unclamped force over the period: the
         orbit is then the physical steady state (if stable). False: the unclamped orbit
-        pulls somewhere, i.e. the force criterion has fired (``separated``).
+        pulls somewhere, i.e. the force criterion has fired (``separated``). On the onset
+        orbit of ``onset_orbit`` the contacts below the top (the top force's minimum is
+        the root there, zero to the solver's precision).
     min_contact_force : float
         min over contacts and period of the unclamped contact force over its static value.
     time_of_min_force : float
@@ -597,7 +599,10 @@ def _samples(sol: _Solution) -> dict:
 
 def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict | None,
                 msg: str, rtol: float, stability: bool, wall0: float,
-                samples: bool) -> PeriodicOrbit:
+                samples: bool, at_onset: bool = False) -> PeriodicOrbit:
+    """The frozen PeriodicOrbit of a solution. ``at_onset``: the orbit is an onset root,
+    whose top force minimum is zero to the solver's precision (|margin| ~ 1e-9 either
+    side), so that contacts_hold judges the contacts below the top only."""
     if sol is None:
         nan = math.nan
         return PeriodicOrbit(
@@ -614,14 +619,20 @@ def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict 
         # asymptotically stable beyond the tangent integrator's accuracy (<~1e-4 at 64 steps
         # per mode-1 period against the exact multipliers of the linear column, beta = 0
         # to 127); an undamped column is conservative: at best neutrally stable
-        stable = bool(fl < 1.0 - FLOQUET_MARGIN and column.beta > 0)
+        stable = bool(fl < 1.0 - FLOQUET_MARGIN and column.beta > 0) \
+            if math.isfinite(fl) else None
     trunc = meas["truncation_error"]
     newton_ok = msg.startswith("converged")
-    converged = trunc <= rtol and newton_ok
-    hold = bool(meas["min_contact_force"] >= -HOLD_TOLERANCE)
+    # stability asked for and not determined: not a converged answer either
+    converged = trunc <= rtol and newton_ok and not (stability and stable is None)
+    hold = bool((meas["min_lower_contact_force"] if at_onset else meas["min_contact_force"])
+                >= -HOLD_TOLERANCE)
     message = msg
     if newton_ok and trunc > rtol:
         message = f"truncation error estimate {trunc:.2g} > rtol {rtol:g}"
+    if stability and stable is None:
+        message += ("; stability not determined (the tangent propagation over one period "
+                    "broke down or ARPACK did not converge)")
     if stable is False:
         message += (f"; not asymptotically stable (largest Floquet multiplier {fl:.5g}"
                     + (", no damping: beta = 0" if column.beta == 0 else "") + ")")
@@ -696,8 +707,14 @@ def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
     ph = np.exp(1j * np.outer(tau, h))  # (steps, H)
     delta = c[:, 0].real[None, :] + 2.0 * np.real(ph @ c[:, 1:].T)
     ddelta = 2.0 * np.real((1j * h[None, :] * ph) @ c[:, 1:].T) * s.omega
+    # Between the samples the trigonometric interpolant of the overlap can dip below its
+    # smallest sampled value, even below zero where the top overlap nearly vanishes (weak
+    # damping at onset: 1 + e ~ 1e-8 on the samples of a 30-bead column at beta = 15).
+    # There the Hertz coefficients are floored at half the smallest sampled overlap, not
+    # at 0 (where sqrt(1 + e) -> 0 made a overflow and the tangent solve divide by zero).
+    floor = 0.5 * float(np.min(1.0 + s.delta / s.xi[:, None]))
     e = delta / s.xi[None, :]
-    sq = np.sqrt(np.maximum(1.0 + e, 1e-300))
+    sq = np.sqrt(np.maximum(1.0 + e, max(floor, 1e-300)))
     a = (1.5 * s.load[None, :] * sq / s.xi[None, :]
          + 0.5 * s.damp[None, :] * ddelta / (s.xi[None, :] * sq))
     b = s.damp[None, :] * sq
@@ -726,7 +743,7 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
     (scipy.sparse.linalg.eigs) on the matrix-free map, or from the dense monodromy when
     2N <= 24.
     """
-    from scipy.sparse.linalg import LinearOperator, eigs
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
     s = sol.solver
     n = s.n
@@ -745,14 +762,22 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
 
     dim = 2 * n
     if dim <= 24:
-        mat = np.column_stack([mono(col) for col in np.eye(dim)])
+        try:
+            mat = np.column_stack([mono(col) for col in np.eye(dim)])
+        except ZeroDivisionError:
+            return math.nan
+        if not np.all(np.isfinite(mat)):
+            return math.nan
         return float(np.max(np.abs(np.linalg.eigvals(mat))))
     op = LinearOperator((dim, dim), matvec=mono, dtype=np.float64)
     # the two largest (a complex pair, or a real one): with the spectrum's wide gap (the
     # decay rates grow like the modes' squared frequencies) ARPACK converges in ~12
     # matvecs; tol 1e-4 resolves |mu| well inside FLOQUET_MARGIN
-    vals = eigs(op, k=2, which="LM", return_eigenvectors=False, tol=1e-4,
-                ncv=min(dim - 1, 10), v0=np.ones(dim))
+    try:
+        vals = eigs(op, k=2, which="LM", return_eigenvectors=False, tol=1e-4,
+                    ncv=min(dim - 1, 10), v0=np.ones(dim))
+    except (ZeroDivisionError, ArpackNoConvergence):
+        return math.nan  # _make_orbit reports the stability as not determined
     return float(np.max(np.abs(vals)))
 
 
@@ -1079,7 +1104,8 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
         start_w, start_amp = w, amp
     drive = Drive(amp, omega)
     # the onset orbit keeps its samples: a neighbouring frequency continues from them
-    orbit = _make_orbit(column, drive, sol, meas, msg, rtol, stability, wall0, True)
+    orbit = _make_orbit(column, drive, sol, meas, msg, rtol, stability, wall0, True,
+                        at_onset=True)
     converged = bool(orbit.converged and gamma_error <= rtol and orbit.stable is not False
                      and orbit.contacts_hold)
     message = orbit.message
@@ -1087,7 +1113,7 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
         message = (f"Gamma_c error estimate {gamma_error:.2g} > rtol {rtol:g} at H = "
                    f"{orbit.harmonics}")
     if not orbit.contacts_hold:
-        rel = orbit.forces / column.static_loads[None, :]
+        rel = orbit.forces[:, :-1] / column.static_loads[None, :-1]  # below the top
         k = int(np.argmin(rel.min(axis=0)))
         message += (f"; contact {k} (bead {k} on bead {k + 1}) unloads before the top one "
                     f"(min force {rel[:, k].min():.3g} of its static value): the orbit is "
