@@ -393,6 +393,79 @@ def resample(f, m_new, out):
             out[row, i] = v
 
 
+# --------------------------------------------------------------------------- Krylov
+@njit(cache=True)
+def mean_chain_factor(abar, bbar, omega, lower, cp, inv_piv):
+    """Thomas factors of the time-averaged Jacobian, one bead chain per harmonic.
+
+    With the contact coefficients replaced by their means over the period (abar, bbar:
+    (N,)), the collocation Jacobian is diagonal in the harmonics: for h = 0..H (the rows
+    of the (H+1, N) complex outputs) the chain
+
+        -G_j x_{j-1} + (-(omega h)² + G_j + G_{j+1}) x_j - G_{j+1} x_{j+1},
+        G_k = abar_k + i omega h bbar_k,  G_N = 0,
+
+    acts on the h-th Fourier coefficients of the beads. ``lower`` gets -G_j, ``cp`` the
+    Thomas ratios and ``inv_piv`` the inverse pivots (no pivoting: the damping keeps each
+    chain away from singular, and at h = 0 it is the static stiffness, positive definite).
+    """
+    nh, n = cp.shape
+    for h in range(nh):
+        iw = 1j * omega * h
+        lam = -(omega * h) ** 2
+        for j in range(n):
+            gj = abar[j] + iw * bbar[j]
+            gu = abar[j + 1] + iw * bbar[j + 1] if j + 1 < n else 0.0 + 0.0j
+            piv = lam + gj + gu
+            lower[h, j] = -gj
+            if j > 0:
+                piv -= lower[h, j] * cp[h, j - 1]
+            inv_piv[h, j] = 1.0 / piv
+            cp[h, j] = -gu * inv_piv[h, j]
+
+
+@njit(cache=True)
+def mean_chain_solve(lower, cp, inv_piv, rhs):
+    """Solve the chains of ``mean_chain_factor`` in place; rhs is (N, H+1) complex (the
+    beads' Fourier coefficients, as scipy.fft.rfft along the samples gives them)."""
+    nh, n = cp.shape
+    for h in range(nh):
+        rhs[0, h] = rhs[0, h] * inv_piv[h, 0]
+    for j in range(1, n):
+        for h in range(nh):
+            rhs[j, h] = (rhs[j, h] - lower[h, j] * rhs[j - 1, h]) * inv_piv[h, j]
+    for j in range(n - 2, -1, -1):
+        for h in range(nh):
+            rhs[j, h] -= cp[h, j] * rhs[j + 1, h]
+
+
+@njit(cache=True)
+def jvp_spectra(p_hat, ihw, lam, out):
+    """Stack, for one FFT back to the samples, the spectra the Jacobian needs from the
+    beads' spectrum p_hat (N, H+1): the strains' q_k = p_{k-1} - p_k (p_0 = 0, the table
+    is prescribed), their time derivatives (i omega h q) and L p = -(omega h)² p; out is
+    (3N, H+1) complex."""
+    n, nh = p_hat.shape
+    for k in range(n):
+        for h in range(nh):
+            q = (p_hat[k - 1, h] if k > 0 else 0.0j) - p_hat[k, h]
+            out[k, h] = q
+            out[n + k, h] = ihw[h] * q
+            out[2 * n + k, h] = lam[h] * p_hat[k, h]
+
+
+@njit(cache=True)
+def jvp_assemble(t, a, b, out):
+    """J p from the samples t (3N, M) of ``jvp_spectra``'s spectra: the contact force
+    changes dF_k = a_k q_k + b_k q_k', then (J p)_j = (L p)_j - dF_j + dF_{j+1}."""
+    n, m = a.shape
+    for k in range(n):
+        for i in range(m):
+            out[k, i] = t[2 * n + k, i] - (a[k, i] * t[k, i] + b[k, i] * t[n + k, i])
+            if k + 1 < n:
+                out[k, i] += a[k + 1, i] * t[k + 1, i] + b[k + 1, i] * t[n + k + 1, i]
+
+
 # --------------------------------------------------------------------------- Floquet
 @njit(cache=True)
 def _chain_solve(n, diag_c, off_c, rhs, out):
