@@ -50,12 +50,6 @@ STEP_TOL = 1e-9
 NEWTON_MAXIT = 30
 MAX_CONTINUATION_STEPS = 12
 HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
-#: Relative residual to which GMRES solves the Newton systems where it replaces the block
-#: elimination: far below STEP_TOL, so Newton's steps and stopping test are those of the
-#: exact solve (a solve that does not get there falls back on the elimination).
-KRYLOV_RTOL = 1e-11
-KRYLOV_RESTART = 60  # GMRES keeps this many basis vectors (scipy allocates them up front)
-KRYLOV_MAXITER = 600
 
 
 # --------------------------------------------------------------------------- helpers
@@ -131,39 +125,11 @@ def _tail(f: np.ndarray) -> _Tail:
 
 
 # --------------------------------------------------------------------------- solver
-#: Cost model of the two linear solvers (seconds per Newton system pair, this machine's
-#: measurements, ``shakenv bench periodic``): the block elimination runs at ~8 Gflop/s
-#: on its 4.7 N M³ flops; GMRES needs ~KRYLOV_ITERATIONS iterations per right-hand side,
-#: each a fixed Python/FFT overhead plus ~KRYLOV_SECONDS_PER_POINT per unknown.
-ELIMINATION_FLOPS = 8e9
-KRYLOV_ITERATIONS = 40
-KRYLOV_OVERHEAD = 8e-5
-KRYLOV_SECONDS_PER_POINT = 4e-8
-
-
-def linear_method(n: int, m: int) -> str:
-    """"direct" (block elimination) or "krylov" (GMRES), whichever the cost model says is
-    cheaper for N beads and M samples: the elimination's M³ wins for few harmonics, GMRES
-    (O(N M log M) per iteration, iterations independent of N) for long columns and the
-    broad spectra of low drive frequencies and weak damping."""
-    direct = 4.7 * n * m**3 / ELIMINATION_FLOPS
-    krylov = 2 * KRYLOV_ITERATIONS * (KRYLOV_OVERHEAD + KRYLOV_SECONDS_PER_POINT * n * m)
-    return "krylov" if krylov < direct else "direct"
-
-
-#: "auto" (``linear_method``), "direct" or "krylov": how every _Solver solves its Newton
-#: systems (tests and ``shakenv bench periodic`` set it to compare the two)
-LINEAR_SOLVER = "direct"
-
-
 class _Solver:
     """Workspaces and the Newton iteration for one (column, omega, M)."""
 
     def __init__(self, column: Column, omega: float, m: int):
-        self.linear = linear_method(column.n_beads, m) if LINEAR_SOLVER == "auto" \
-            else LINEAR_SOLVER
-        if self.linear == "direct":
-            _check_workspace(column.n_beads, m)
+        _check_workspace(column.n_beads, m)
         self.column = column
         self.omega = omega
         self.m = m
@@ -184,13 +150,11 @@ class _Solver:
         self.b = np.empty(shape)
         self.res = np.empty(shape)
         self.rhs = np.empty((2, n, m))
-        self.x_store = np.empty((n, m, m)) if self.linear == "direct" else None
+        self.x_store = np.empty((n, m, m))
         self.y_store = np.empty((2, n, m))
         self.sol = np.empty((2, n, m))
         self.weights = np.empty(m)
-        self.factorizations = 0  # Jacobian solves (block eliminations or GMRES pairs)
-        self.krylov_iterations = 0
-        self.krylov_fallbacks = 0
+        self.factorizations = 0
 
     def state(self, w: np.ndarray, amp: float) -> float:
         """Forces and residual at (w, amp); returns min(1 + e), the orbit exists if > 0."""
@@ -209,67 +173,10 @@ class _Solver:
         self.rhs[0] = self.res
         self.rhs[1] = 0.0
         self.rhs[1, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)  # -G_0 cos
-        self.factorizations += 1
-        if self.linear == "krylov" and self._krylov_solve2():
-            return
-        self.solve2_direct()
-
-    def solve2_direct(self) -> None:
-        """The block elimination of ``solve2`` (exact, O(N M³))."""
-        if self.x_store is None:
-            _check_workspace(self.n, self.m)
-            self.x_store = np.empty((self.n, self.m, self.m))
         PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs, self.x_store,
                         self.y_store)
         PK.back_substitute(self.x_store, self.y_store, self.sol)
-
-    def _krylov_solve2(self) -> bool:
-        """``solve2`` by GMRES (``_gmres``) on the matrix-free Jacobian, its spectral
-        derivatives by FFT (scipy.fft), left-preconditioned by the exact inverse of the
-        time-averaged Jacobian (one complex tridiagonal chain per harmonic,
-        ``PK.mean_chain_factor``): O(N M log M) per iteration. Measured at the onset
-        orbit: ~30 iterations to 1e-10 at 120 rad/s on the paper's column and the same at
-        N = 300 and 1000, 45-60 at 40-60 rad/s, ~90 at beta = 10. False (the caller
-        eliminates instead) if GMRES misses KRYLOV_RTOL in KRYLOV_MAXITER iterations."""
-        from scipy.fft import irfft, rfft
-
-        n, m = self.n, self.m
-        nh = (m - 1) // 2 + 1
-        hw = self.omega * np.arange(nh)
-        ihw = 1j * hw
-        lam = -hw * hw
-        a, b = self.a, self.b
-        lower = np.empty((nh, n), dtype=np.complex128)
-        cp = np.empty((nh, n), dtype=np.complex128)
-        inv_piv = np.empty((nh, n), dtype=np.complex128)
-        PK.mean_chain_factor(np.ascontiguousarray(a.mean(axis=1)),
-                             np.ascontiguousarray(b.mean(axis=1)), self.omega, lower, cp,
-                             inv_piv)
-        spectra = np.empty((3 * n, nh), dtype=np.complex128)
-
-        def prec_matvec(x: np.ndarray) -> np.ndarray:  # P^{-1} J x
-            PK.jvp_spectra(rfft(x.reshape(n, m), axis=1), ihw, lam, spectra)
-            out = np.empty((n, m))
-            PK.jvp_assemble(irfft(spectra, n=m, axis=1), a, b, out)
-            return psolve(out)
-
-        def psolve(r: np.ndarray) -> np.ndarray:  # P^{-1} r
-            z = rfft(r.reshape(n, m), axis=1)
-            PK.mean_chain_solve(lower, cp, inv_piv, z)
-            return irfft(z, n=m, axis=1).ravel()
-
-        for r in range(2):
-            if not np.any(self.rhs[r]):
-                self.sol[r] = 0.0
-                continue
-            x, its = _gmres(prec_matvec, psolve(self.rhs[r]), KRYLOV_RTOL, KRYLOV_RESTART,
-                            KRYLOV_MAXITER)
-            self.krylov_iterations += its
-            if x is None:
-                self.krylov_fallbacks += 1
-                return False
-            self.sol[r] = x.reshape(n, m)
-        return True
+        self.factorizations += 1
 
     def strain_step(self, dw: np.ndarray, d_amp: float = 0.0) -> float:
         """max |d delta_k| / Xi_k of a step dw (and a table amplitude step d_amp)."""
@@ -334,74 +241,6 @@ class _Solver:
             w = w_try
             r0 = r1
         return None, maxit, f"no convergence in {maxit} Newton iterations", None
-
-
-def _gmres(op, rhs: np.ndarray, rtol: float, restart: int, maxiter: int
-           ) -> tuple[np.ndarray | None, int]:
-    """Restarted GMRES on op x = rhs, stopped when ||rhs - op x|| <= rtol ||rhs||.
-
-    Written here rather than scipy.sparse.linalg.gmres because scipy stops on the
-    unpreconditioned residual, and that stalls at the rounding floor of the Jacobian
-    (~6e-10 relative at N = 1000, where the block elimination itself gets no lower), while
-    ``op`` is already the preconditioned operator P^{-1} J, whose residual measures the
-    error of x. Arnoldi with classical Gram-Schmidt, reorthogonalised once (CGS2), and
-    Givens rotations. Returns (x, iterations), x None without convergence."""
-    size = rhs.shape[0]
-    beta0 = float(np.linalg.norm(rhs))
-    if not (beta0 > 0 and math.isfinite(beta0)):
-        return (np.zeros(size) if beta0 == 0 else None), 0
-    x = np.zeros(size)
-    target = rtol * beta0
-    its = 0
-    r = rhs.copy()
-    beta = beta0
-    k_max = min(restart, size)
-    while its < maxiter:
-        v = np.empty((k_max + 1, size))
-        hess = np.zeros((k_max + 1, k_max))
-        cs = np.zeros(k_max)
-        sn = np.zeros(k_max)
-        g = np.zeros(k_max + 1)
-        g[0] = beta
-        v[0] = r / beta
-        k = 0
-        while k < k_max and its < maxiter:
-            w = op(v[k])
-            its += 1
-            if not np.all(np.isfinite(w)):
-                return None, its
-            for _ in range(2):  # CGS2
-                c = v[:k + 1] @ w
-                w -= c @ v[:k + 1]
-                hess[:k + 1, k] += c
-            hess[k + 1, k] = float(np.linalg.norm(w))
-            if hess[k + 1, k] > 0:
-                v[k + 1] = w / hess[k + 1, k]
-            for i in range(k):  # the earlier rotations on the new column
-                t = cs[i] * hess[i, k] + sn[i] * hess[i + 1, k]
-                hess[i + 1, k] = -sn[i] * hess[i, k] + cs[i] * hess[i + 1, k]
-                hess[i, k] = t
-            den = math.hypot(hess[k, k], hess[k + 1, k])
-            if den == 0:
-                return None, its
-            cs[k], sn[k] = hess[k, k] / den, hess[k + 1, k] / den
-            hess[k, k] = den
-            hess[k + 1, k] = 0.0
-            g[k + 1] = -sn[k] * g[k]
-            g[k] = cs[k] * g[k]
-            k += 1
-            if abs(g[k]) <= target or hess[k, k - 1] == 0 and k < k_max:
-                break
-        y = np.linalg.solve(np.triu(hess[:k, :k]), g[:k]) if k else np.zeros(0)
-        x += y @ v[:k]
-        if abs(g[k]) <= target:
-            return x, its
-        r = rhs - op(x)
-        its += 1
-        beta = float(np.linalg.norm(r))
-        if beta <= target:
-            return x, its
-    return None, its
 
 
 def _linear_guess(column: Column, omega: float, amp: float, m: int) -> np.ndarray:
@@ -1425,7 +1264,8 @@ def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | N
             s.state(w, amp)
         s.rhs[0] = s.res
         s.rhs[1] = rp
-        s.solve2_direct()
+        PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, s.rhs, s.x_store, s.y_store)
+        PK.back_substitute(s.x_store, s.y_store, s.sol)
         return s.sol[0].copy(), s.sol[1].copy()
 
     # the first orbit, by Newton (with continuation in amplitude from rest)
