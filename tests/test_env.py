@@ -410,6 +410,22 @@ def test_curve_verdicts_at_uniform_random_drives_are_the_periodic_models():
     assert compared >= 30
 
 
+def test_curve_nodes_over_their_budget_fail_and_the_fallback_answers():
+    # node_budget caps each node's onset search (flops of block elimination); a node
+    # over it is a failed node, never an interpolated answer
+    from shakenv.models import get_model
+
+    model = get_model("curve", node_budget=1e6)  # less than one elimination at N = 20
+    drive = Drive.from_froude(0.05, 120.0)  # far below onset: the orbit decides at once
+    ans = model.evaluate(SMALL, drive)
+    assert ans.model != "curve" and ans.converged and not ans.separated
+    nodes = model.curve(SMALL).nodes
+    assert nodes and not any(n.ok for n in nodes)
+    assert all("budget_flops" in n.message for n in nodes)
+    with pytest.raises(ValueError, match="node_budget"):
+        get_model("curve", node_budget=0.0)
+
+
 def test_episode_memory_is_the_tightest_bracket():
     env = BeadColumnEnv(**FAST, model="linear")
     obs, _ = env.reset(seed=0)

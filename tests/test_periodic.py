@@ -260,6 +260,19 @@ def test_floquet_survives_an_onset_whose_top_overlap_nearly_vanishes():
         assert 0.0 < orb.floquet_max < 1.0
 
 
+def test_an_onset_search_over_its_flop_budget_says_so_and_costs_no_more():
+    # the cap counts 4.7 N M³ flops per elimination (deterministic, not wall time)
+    free = onset_orbit(PAPER, 120.0, rtol=1e-5, stability=False)
+    flops = sum(4.7 * PAPER.n_beads * (2 * h + 1) ** 3 for h in (8,))  # one M = 17 step
+    capped = onset_orbit(PAPER, 120.0, rtol=1e-5, stability=False, budget_flops=flops)
+    assert not capped.converged and math.isnan(capped.gamma)
+    assert "budget_flops" in capped.message and capped.factorizations <= 2
+    roomy = onset_orbit(PAPER, 120.0, rtol=1e-5, stability=False, budget_flops=1e12)
+    assert roomy.gamma == free.gamma and roomy.factorizations == free.factorizations
+    with pytest.raises(ValueError, match="budget_flops"):
+        onset_orbit(PAPER, 120.0, budget_flops=-1.0)
+
+
 def test_an_orbit_with_a_pulling_lower_contact_decides_nothing():
     # found in review: two beads at 300 rad/s just above the periodic "onset" (where the
     # bottom contact already pulls). The top margin is negative there, but the physical

@@ -4,8 +4,10 @@ Nothing here asserts a time. Actions are uniform random over the whole action bo
 env's default box, Gamma 0.002..3 x w0 20..500 rad/s, log scales) from a fixed seed.
 
 * Paper's column, model "curve" (the default): *cold* (a fresh model: the per-column
-  onset curve is built on the way, its nodes counted) and *warm* (the same model again,
-  its cache filled), and for comparison the cheap closed forms.
+  onset curve is built on the way, its nodes counted), *warm, same actions* (the same
+  model and actions again: everything cached) and *warm, new actions* (the same model on
+  another action stream: the grid is cached, in-band onsets are not), and for comparison
+  the cheap closed forms.
 * Randomized columns: a fresh ``ColumnDistribution()`` draw every 32 trials (one
   episode), a fresh model per column, so the per-column setup is included, amortised
   over the episode.
@@ -90,8 +92,15 @@ def bench_env(quick: bool = False, progress: bool = True, echo: bool = False) ->
     lines.append(f"| single, cold | paper | curve | {n} | {wall:.2f} | {n / wall:,.0f} | "
                  f"{_mix(c)}; {nodes} onsets computed |")
     wall, c = _run(env, pool, seed=1)
-    lines.append(f"| single, warm | paper | curve | {n} | {wall:.2f} | {n / wall:,.0f} | "
-                 f"{_mix(c)}; {model.stats['nodes'] - nodes} more onsets |")
+    lines.append(f"| single, warm, same actions | paper | curve | {n} | {wall:.2f} | "
+                 f"{n / wall:,.0f} | {_mix(c)}; {model.stats['nodes'] - nodes} more onsets |")
+    # the same warm model on actions it has not seen: its grid is built, but the onsets at
+    # in-band drives' own frequencies (and the fallback's answers) are new
+    nodes = model.stats["nodes"]
+    fresh = np.random.default_rng(2025).uniform(-1, 1, (n, 2)).astype(np.float32)
+    wall, c = _run(env, fresh, seed=2)
+    lines.append(f"| single, warm, new actions | paper | curve | {n} | {wall:.2f} | "
+                 f"{n / wall:,.0f} | {_mix(c)}; {model.stats['nodes'] - nodes} more onsets |")
     for name in ("linear", "continuum"):
         wall, c = _run(BeadColumnEnv(model=name), pool)
         lines.append(f"| single | paper | {name} | {n} | {wall:.2f} | {n / wall:,.0f} | "
@@ -123,7 +132,8 @@ def bench_env(quick: bool = False, progress: bool = True, echo: bool = False) ->
                      f"{steps * k / wall:,.0f} | num_envs = {k} |")
     lines += ["", "Cold: the onset curve of the paper's column is built on the way (one "
               "onset per grid node, ln-w0 spacing 0.03, each ~10-600 ms); warm: answered "
-              "from the cache except drives within the interpolant's band."]
+              "from the cache except drives within the interpolant's band (same actions: "
+              "their in-band onsets are cached too; new actions: they are solved)."]
     return "\n".join(lines)
 
 

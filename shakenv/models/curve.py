@@ -26,7 +26,8 @@ drives, sharp resonances included). A drive with |ln(Gamma / Gamma_c)| > band is
 from the interpolant ("curve"); inside the band the onset is solved at this very w0 and
 inserted as a node (the curve refines where drives land near it), and the drive answered
 from it ("periodic"); a drive within that onset's own error, a failed onset (unstable
-orbit, a lower contact unloading first) and frequencies below ``min_omega_ratio`` times
+orbit, a lower contact unloading first, a search over ``node_budget``) and frequencies
+below ``min_omega_ratio`` times
 the first eigenfrequency (where the orbit needs ~2 w_1 / w0 harmonics and its onset
 costs seconds to minutes) go to the ``fallback`` model (the periodic orbit at the drive
 without the onset, then the time domain), whose name the answer carries.
@@ -119,12 +120,18 @@ class CurveModel(Model):
         Options of the time-domain fallback (``shakenv.simulate``'s).
     max_columns : int
         Columns whose curves are kept (default 256, least recently used dropped).
+    node_budget : float or None
+        Flops of block elimination one node's onset search may spend (default 3e10, ~3 s
+        here; None: no cap). Measured at rtol 1e-3: every node of the paper's column
+        needs <= 8e9 (20.5 rad/s, H = 96), but low drive frequencies on weakly damped
+        columns (beta ~ 15-40 m²/s, w0 / w_1 ~ 0.17-0.2) need 1-3e11 (15-60 s each);
+        a node over the budget is marked failed and its cells go to the fallback.
     """
 
     name = "curve"
     options = {"spacing": 0.03, "node_rtol": 1e-3, "min_omega_ratio": 1.0 / 6.0,
                "stability": True, "fallback": "periodic-timedomain",
-               "fallback_options": None, "max_columns": 256}
+               "fallback_options": None, "max_columns": 256, "node_budget": 3e10}
     criteria = ("force",)
 
     def check_options(self, options):
@@ -138,6 +145,8 @@ class CurveModel(Model):
         if not isinstance(options["stability"], bool):
             raise ValueError(f"stability must be True or False, got {options['stability']!r}")
         check_int("max_columns", options["max_columns"], minimum=1, maximum=10**6)
+        if options["node_budget"] is not None:
+            check_positive("node_budget", options["node_budget"])
         if options["fallback"] not in ("periodic-timedomain", "timedomain"):
             raise ValueError("fallback must be 'periodic-timedomain' or 'timedomain', got "
                              f"{options['fallback']!r}")
@@ -184,7 +193,8 @@ class CurveModel(Model):
             # no continuation guess: a node is a pure function of (column, w0, options),
             # so answers do not depend on which drives came before (measured: a guess
             # saves nothing at rtol 1e-3 on the paper's column)
-            on = onset_orbit(cur.column, omega, rtol=rtol, stability=self.config["stability"])
+            on = onset_orbit(cur.column, omega, rtol=rtol, stability=self.config["stability"],
+                             budget_flops=self.config["node_budget"])
             lin = abs(complex(linear_response(cur.column, omega)))
         ok = bool(on.converged and math.isfinite(on.gamma) and on.gamma > 0)
         q = math.log(on.gamma * lin) if ok and lin > 0 else math.nan

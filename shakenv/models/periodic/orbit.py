@@ -20,6 +20,8 @@ is zero, by Newton on the bordered system (orbit and amplitude together).
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -50,6 +52,38 @@ STEP_TOL = 1e-9
 NEWTON_MAXIT = 30
 MAX_CONTINUATION_STEPS = 12
 HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
+
+
+# --------------------------------------------------------------------------- threads
+#: BLAS/LAPACK threads inside the periodic model's solves (set through threadpoolctl for
+#: the duration of each public call; None leaves the libraries' own setting). The blocks
+#: are small (M = 2 H + 1 ~ 17..401 samples): a multi-threaded OpenBLAS gains little on
+#: them and, wherever the cores are shared (training, sweeps, the vector env, a test run
+#: in parallel), oversubscribes them: measured on 2 cores at load ~4, one onset (N = 48,
+#: beta = 56, 23.3 rad/s, rtol 1e-3) took 23 s with OpenBLAS's 2 threads, 1.1 s with 1;
+#: the paper's column at 120 rad/s, rtol 1e-5, 62 ms against 32 ms.
+BLAS_THREADS: int | None = 1
+
+
+@lru_cache(maxsize=1)
+def _blas_controller():
+    import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS, which numba's LAPACK uses)
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _blas_threads(func):
+    """Run ``func`` with BLAS_THREADS BLAS threads (a decorator for the public solvers)."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        ctx = contextlib.nullcontext() if BLAS_THREADS is None else \
+            _blas_controller().limit(limits=BLAS_THREADS, user_api="blas")
+        with ctx:
+            return func(*args, **kwargs)
+
+    return wrapper
 
 
 # --------------------------------------------------------------------------- helpers
@@ -125,11 +159,33 @@ def _tail(f: np.ndarray) -> _Tail:
 
 
 # --------------------------------------------------------------------------- solver
+class _OverBudget(Exception):
+    """Raised by ``_Solver.solve2`` when a search has spent its ``_Budget``."""
+
+
+class _Budget:
+    """Flops of block elimination a search may spend (4.7 N M³ per elimination): a
+    deterministic cost cap, unlike a wall-clock one, so that a capped answer is still a
+    pure function of its inputs."""
+
+    def __init__(self, flops: float):
+        self.flops = flops
+        self.spent = 0.0
+        self.count = 0
+
+    def spend(self, flops: float) -> None:
+        self.spent += flops
+        self.count += 1
+        if self.spent > self.flops:
+            raise _OverBudget
+
+
 class _Solver:
     """Workspaces and the Newton iteration for one (column, omega, M)."""
 
-    def __init__(self, column: Column, omega: float, m: int):
+    def __init__(self, column: Column, omega: float, m: int, budget: _Budget | None = None):
         _check_workspace(column.n_beads, m)
+        self.budget = budget
         self.column = column
         self.omega = omega
         self.m = m
@@ -173,6 +229,8 @@ class _Solver:
         self.rhs[0] = self.res
         self.rhs[1] = 0.0
         self.rhs[1, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)  # -G_0 cos
+        if self.budget is not None:
+            self.budget.spend(4.7 * self.n * float(self.m) ** 3)
         PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs, self.x_store,
                         self.y_store)
         PK.back_substitute(self.x_store, self.y_store, self.sol)
@@ -651,6 +709,7 @@ def _make_orbit(column: Column, drive: Drive, sol: _Solution | None, meas: dict 
         min_lower_contact_force=meas["min_lower_contact_force"], **extra)
 
 
+@_blas_threads
 def periodic_orbit(column: Column, drive: Drive, *, rtol: float = 1e-6,
                    harmonics: int | str = "auto", stability: bool = True,
                    samples: bool = False) -> PeriodicOrbit:
@@ -1007,15 +1066,23 @@ class _OnsetSearch:
                                 f"[{self.lo:.6g}, {self.hi:.6g}] m)")
 
 
+@_blas_threads
 def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
                 harmonics: int | str = "auto", stability: bool = True,
-                guess: OnsetOrbit | None = None) -> OnsetOrbit:
+                guess: OnsetOrbit | None = None,
+                budget_flops: float | None = None) -> OnsetOrbit:
     """Gamma_c of the force criterion on the periodic orbit at drive frequency omega.
 
     Start: ``guess`` (the onset at a nearby frequency, for continuation: its orbit and
     Gamma) or the orbit at 0.8 x the linear model's threshold; then ``_OnsetSearch``.
     With harmonics="auto", H is raised as the onset orbit's spectral tail predicts and the
     search re-run from the resampled onset, until the truncation error estimate meets rtol.
+
+    ``budget_flops`` caps the block elimination's work (4.7 N M³ flops each; None: no
+    cap). A search that would exceed it stops and returns a failed onset saying so: the
+    broad spectra of low drive frequencies on weakly damped columns can cost a minute
+    (H ~ 100-200, hundreds of eliminations where the top force minimum has kinks), and a
+    caller with a cheaper alternative (the curve model's fallback) may rather not wait.
     """
     wall0 = time.perf_counter()
     if not isinstance(column, Column):
@@ -1026,6 +1093,23 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
     _check_frequency(column, omega, harmonics)
     if guess is not None and not isinstance(guess, OnsetOrbit):
         raise ValueError(f"guess must be an OnsetOrbit or None, got {type(guess).__name__}")
+    if budget_flops is not None:
+        budget_flops = check_positive("budget_flops", budget_flops, unit="flops")
+    budget = _Budget(budget_flops) if budget_flops is not None else None
+    try:
+        return _onset_search(column, omega, rtol, harmonics, stability, guess, budget,
+                             wall0)
+    except _OverBudget:
+        return _failed_onset(
+            column, omega, f"the onset search exceeded its budget of {budget_flops:.3g} "
+            f"flops of block elimination (budget_flops) after {budget.count} eliminations",
+            0, budget.count, wall0)
+
+
+def _onset_search(column: Column, omega: float, rtol: float, harmonics, stability: bool,
+                  guess: OnsetOrbit | None, budget: _Budget | None,
+                  wall0: float) -> OnsetOrbit:
+    """The body of ``onset_orbit`` (validated input)."""
     g = column.gravity
     auto = harmonics == "auto"
     h = default_harmonics(column, omega) if auto else int(harmonics)
@@ -1044,7 +1128,7 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
     iterations = factorizations = 0
     levels = _Levels(rtol, prior)
     while True:
-        solver = _Solver(column, omega, 2 * h + 1)
+        solver = _Solver(column, omega, 2 * h + 1, budget)
         search = _OnsetSearch(solver)
         got = None
         if start_w is not None:  # a nearby onset: polish it directly
@@ -1201,6 +1285,7 @@ def _residual_at(column: Column, omega: float, amp: float, m: int, w: np.ndarray
     return s.res.copy()
 
 
+@_blas_threads
 def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | None = None,
                  start: float, stop: float, harmonics: int = 24, step: float = 0.02,
                  max_points: int = 400, stop_at_onset: bool = True) -> OrbitBranch:
@@ -1362,6 +1447,7 @@ def _amp_column(s: _Solver) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- sensitivities
+@_blas_threads
 def onset_sensitivities(onset: OnsetOrbit) -> tuple[np.ndarray, np.ndarray]:
     """Derivatives of an onset in (ln kappa, ln beta) by the implicit-function theorem on
     the bordered onset system at fixed harmonics.
