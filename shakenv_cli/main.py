@@ -18,6 +18,7 @@ from shakenv_cli.commands import (
     evaluate,
     figures,
     fit,
+    learning_curve,
     sweep,
     theory,
     train,
@@ -36,6 +37,7 @@ COMMANDS = (
     ("bench", bench),
     ("train", train),
     ("evaluate", evaluate),
+    ("learning-curve", learning_curve),
 )
 
 

@@ -302,3 +302,36 @@ def test_demo_leaderboard(tmp_path):
     text = demo_leaderboard(tmp_path)
     assert "| scripted | paper | 2 |" in text
     assert (tmp_path / "agents" / "agents_trials.png").is_file()
+
+
+def test_learning_curve_command_inverts_the_eval_returns(tmp_path, capsys):
+    # A training folder made by hand: 8 validation columns, a linear-model env, and
+    # EvalCallback returns built from a chosen best Gamma b = 1.5 x each column's linear
+    # minimum (the env's return telescopes to ln(Gmax / b) - trial_cost x budget). The
+    # command must read the ratio 1.5 back at both evaluations.
+    from shakenv.models.linear import linear_response
+    from shakenv_cli.main import main
+
+    cols = [Column.paper(n) for n in (20, 24, 28, 32, 36, 40, 44, 48)]
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    (run / "train_config.json").write_text(json.dumps({
+        "env_kwargs": {"model": "linear"}, "num_timesteps": 200,
+        "validation_columns": [dataclasses.asdict(c) for c in cols]}))
+    env = BeadColumnEnv(model="linear")
+    g_min, g_max = env.gamma_range
+    om = np.geomspace(*env.omega_range, 4001)
+    mins = [max(float(np.min(1.0 / np.abs(linear_response(c, om)))), g_min) for c in cols]
+    results = np.empty((2, 8))
+    for k in range(2):
+        for i in range(8):
+            b = 1.5 * mins[(9 * k + i) % 8]
+            results[k, i] = math.log(g_max / b) - env.trial_cost * env.budget
+    np.savez(run / "eval" / "evaluations.npz", timesteps=np.array([100, 200]),
+             results=results, ep_lengths=np.full((2, 8), 32))
+    png = tmp_path / "lc.png"
+    assert main(["learning-curve", f"hand={run}", "--out", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "| hand | 100 | 1.500 | 1.500 |" in out and "| hand | 200 | 1.500 | 1.500 |" in out
+    assert png.stat().st_size > 0
+    assert main(["learning-curve", str(tmp_path / "nope"), "--out", str(png)]) == 2
