@@ -108,8 +108,11 @@ class CurveModel(Model):
     node_rtol : float
         Tolerance of each node's onset (default 1e-3).
     min_omega_ratio : float
-        Nodes only at w0 >= this times the column's first eigenfrequency (default 1/6);
-        below, every drive goes to the fallback.
+        Nodes only at w0 >= this times the column's first eigenfrequency (default 1/7,
+        which puts the paper's column's nodes below the env's 20 rad/s floor; with
+        1/6 the drives at 20-20.6 rad/s went to the fallback, ~0.3 s each in the time
+        domain); below, every drive goes to the fallback. ``node_budget`` bounds what
+        the lowest nodes cost.
     stability : bool
         Check each node's Floquet multipliers (default True: an unstable orbit is not the
         physical state, and its node is marked failed).
@@ -129,7 +132,7 @@ class CurveModel(Model):
     """
 
     name = "curve"
-    options = {"spacing": 0.03, "node_rtol": 1e-3, "min_omega_ratio": 1.0 / 6.0,
+    options = {"spacing": 0.03, "node_rtol": 1e-3, "min_omega_ratio": 1.0 / 7.0,
                "stability": True, "fallback": "periodic-timedomain",
                "fallback_options": None, "max_columns": 256, "node_budget": 3e10}
     criteria = ("force",)
