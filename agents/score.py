@@ -431,9 +431,11 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
                 points[float(w)] = r
                 return value(r)
 
-            minimize_scalar(f, bounds=(math.log(a), math.log(b)), method="bounded",
-                            options={"maxiter": grid.refine_evals,
-                                     "xatol": 2e-4})
+            # a refine point that does not converge counts as +inf (never the minimum);
+            # Brent's parabola through it is then NaN and it bisects instead: quietly
+            with np.errstate(invalid="ignore"):
+                minimize_scalar(f, bounds=(math.log(a), math.log(b)), method="bounded",
+                                options={"maxiter": grid.refine_evals, "xatol": 2e-4})
     best_w = min(points, key=lambda w: value(points[w]))
     ws = sorted(points)
     out = SimulatedMinimum(
