@@ -20,7 +20,8 @@ def register(sub) -> None:
         "--exact: every checkpoint played deterministically in the default exact env "
         "(model 'curve') and scored against the periodic model's simulated minima (slow: "
         "the validation columns' onset curves and minima are computed, the minima cached).")
-    p.add_argument("run", nargs="+", help="training folder, optionally NAME=FOLDER")
+    p.add_argument("run", nargs="+", help="training folder, optionally NAME=FOLDER (a NAME "
+                   "given twice joins the folders' curves: a run resumed after a copy)")
     p.add_argument("--exact", action="store_true",
                    help="play the checkpoints in the exact env (see above)")
     p.add_argument("--every", type=int, default=1,
@@ -45,9 +46,12 @@ def register(sub) -> None:
             if not (Path(path) / "train_config.json").is_file():
                 raise ValueError(f"{path}: not a `shakenv train` folder (no "
                                  "train_config.json)")
-            curves[name] = (validation_curve(path, cache_dir=args.cache_dir, env_kwargs={},
-                                             every=args.every) if args.exact
-                            else eval_callback_curve(path))
+            rows = (validation_curve(path, cache_dir=args.cache_dir, env_kwargs={},
+                                     every=args.every) if args.exact
+                    else eval_callback_curve(path))
+            # a name given twice joins its runs (a resumed run restarts its evaluations)
+            merged = {r["timesteps"]: r for r in [*curves.get(name, []), *rows]}
+            curves[name] = [merged[t] for t in sorted(merged)]
         print("| run | trials | median | mean |")
         print("|---|---:|---:|---:|")
         for name, rows in curves.items():
