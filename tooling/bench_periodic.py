@@ -80,7 +80,7 @@ def _scaling_table(quick: bool) -> list[str]:
         col = Column.paper(n)
         onset_orbit(col, OMEGA, rtol=1e-4, stability=False) if n <= 100 else None
         r, wall = best_of(lambda col=col: onset_orbit(col, OMEGA, rtol=1e-4, stability=False),
-                        3 if n <= 300 else 1)
+                        3 if n <= 1000 else 1)
         walls.append(wall)
         lines.append(f"| {n} | {r.gamma:.6f} | {r.orbit.harmonics} | {r.factorizations} | "
                      f"{wall:.4f} |")
