@@ -112,7 +112,7 @@ def eval_callback_curve(run_dir: str | Path, config: str | Path | None = None) -
     ``train_config.json`` with the same validation columns and env, for a run stopped
     before it wrote its own.
     """
-    from shakenv.models.linear import linear_response
+    from shakenv.models.bounds import linear_threshold
 
     run = Path(run_dir)
     cfg = json.loads(Path(config or run / "train_config.json").read_text())
@@ -123,7 +123,7 @@ def eval_callback_curve(run_dir: str | Path, config: str | Path | None = None) -
     env = BeadColumnEnv(**{k: v for k, v in kw.items() if k != "column_distribution"})
     g_min, g_max = env.gamma_range
     om = np.geomspace(*env.omega_range, 4001)
-    mins = [max(float(np.min(1.0 / np.abs(linear_response(c, om)))), g_min) for c in cols]
+    mins = [max(float(np.min(linear_threshold(c, om))), g_min) for c in cols]
     data = np.load(run / "eval" / "evaluations.npz")
     n = len(cols)
     rows = []

@@ -309,7 +309,6 @@ def test_learning_curve_command_inverts_the_eval_returns(tmp_path, capsys):
     # EvalCallback returns built from a chosen best Gamma b = 1.5 x each column's linear
     # minimum (the env's return telescopes to ln(Gmax / b) - trial_cost x budget). The
     # command must read the ratio 1.5 back at both evaluations.
-    from shakenv.models.linear import linear_response
     from shakenv_cli.main import main
 
     cols = [Column.paper(n) for n in (20, 24, 28, 32, 36, 40, 44, 48)]
@@ -321,7 +320,7 @@ def test_learning_curve_command_inverts_the_eval_returns(tmp_path, capsys):
     env = BeadColumnEnv(model="linear")
     g_min, g_max = env.gamma_range
     om = np.geomspace(*env.omega_range, 4001)
-    mins = [max(float(np.min(1.0 / np.abs(linear_response(c, om)))), g_min) for c in cols]
+    mins = [max(float(np.min(linear_threshold(c, om))), g_min) for c in cols]
     results = np.empty((2, 8))
     for k in range(2):
         for i in range(8):

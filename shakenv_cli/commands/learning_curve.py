@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from shakenv_cli.common import check_output_dir
+from shakenv_cli.common import check_output_dir, count
 
 
 def _named(spec: str) -> tuple[str, str]:
@@ -24,7 +24,7 @@ def register(sub) -> None:
                    "given twice joins the folders' curves: a run resumed after a copy)")
     p.add_argument("--exact", action="store_true",
                    help="play the checkpoints in the exact env (see above)")
-    p.add_argument("--every", type=int, default=1,
+    p.add_argument("--every", type=count(1, 10**6), default=1,
                    help="with --exact: every this many checkpoints (and the last)")
     p.add_argument("--out", default="out/learning_curve.png",
                    help="figure path (default out/learning_curve.png)")
@@ -36,8 +36,6 @@ def register(sub) -> None:
 
         from agents.learning_curve import eval_callback_curve, plot_curves, validation_curve
 
-        if args.every < 1:
-            raise ValueError(f"--every must be >= 1, got {args.every}")
         out = Path(args.out)
         check_output_dir(out.parent)
         curves = {}

@@ -20,6 +20,7 @@ from shakenv.models.periodic.orbit import (
     MAX_HARMONICS,
     MAX_WORKSPACE,
     default_harmonics,
+    elimination_flops,
     lowest_frequency,
     lowest_supported_omega,
     onset_orbit,
@@ -118,7 +119,7 @@ class PeriodicModel(Model):
             h = default_harmonics(column, w)
         m = 2 * math.ceil(1.5 * h) + 1 if not threshold else 2 * h + 1
         count = self.ONSET_ELIMINATIONS if threshold else self.ELIMINATIONS
-        return 1e-3 + count * 4.7 * column.n_beads * m**3 / self.ELIMINATION_FLOPS
+        return 1e-3 + count * elimination_flops(column.n_beads, m) / self.ELIMINATION_FLOPS
 
     def _orbit(self, column: Column, drive: Drive):
         c = self.config

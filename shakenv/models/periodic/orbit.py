@@ -35,7 +35,7 @@ from shakenv.models.linear import eigenfrequencies, linear_response
 from shakenv.models.periodic import kernels as PK
 
 __all__ = ["PeriodicOrbit", "periodic_orbit", "onset_orbit", "OnsetOrbit", "lowest_supported_omega",
-           "onset_sensitivities",
+           "onset_sensitivities", "elimination_flops",
            "MAX_HARMONICS", "MIN_HARMONICS"]
 
 MIN_HARMONICS = 4
@@ -159,6 +159,13 @@ def _tail(f: np.ndarray) -> _Tail:
 
 
 # --------------------------------------------------------------------------- solver
+def elimination_flops(n: int, m: int) -> float:
+    """Flops of one block elimination (``PK.factor_solve``) for N beads and M samples:
+    per bead a GEMM (2 M³), an LU (2/3 M³) and its solve with M + 2 right-hand sides
+    (2 M³), ~4.7 N M³ in all."""
+    return 4.7 * n * float(m) ** 3
+
+
 class _OverBudget(Exception):
     """Raised by ``_Solver.solve2`` when a search has spent its ``_Budget``."""
 
@@ -230,7 +237,7 @@ class _Solver:
         self.rhs[1] = 0.0
         self.rhs[1, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)  # -G_0 cos
         if self.budget is not None:
-            self.budget.spend(4.7 * self.n * float(self.m) ** 3)
+            self.budget.spend(elimination_flops(self.n, self.m))
         PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs, self.x_store,
                         self.y_store)
         PK.back_substitute(self.x_store, self.y_store, self.sol)
