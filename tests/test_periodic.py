@@ -76,6 +76,21 @@ def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():
     jx = np.empty_like(p)
     PK.jvp(np.ascontiguousarray(s.sol[0]), s.a, s.b, s.dt_mat, s.l_mat, jx)
     assert np.max(np.abs(jx - r0)) < 1e-9 * np.max(np.abs(r0))
+    # a chord solve (the kept factors, a new right-hand side) inverts the same Jacobian;
+    # the bound is the elimination's rounding, as above
+    rhs = np.random.default_rng(3).standard_normal((2, *w.shape))
+    out = np.empty_like(rhs)
+    s.solve_rhs(rhs, np.empty_like(rhs), out, fresh=False)
+    assert s.factorizations == 1 and s.chord_solves == 1
+    for r in range(2):
+        PK.jvp(np.ascontiguousarray(out[r]), s.a, s.b, s.dt_mat, s.l_mat, jx)
+        assert np.max(np.abs(jx - rhs[r])) < 1e-9 * np.max(np.abs(rhs[r]))
+    # after the state moves, a chord solve still uses the factorised Jacobian (that of w)
+    s.state(w + 1e-2 * p, amp)
+    s.solve_rhs(rhs, np.empty_like(rhs), out, fresh=False)
+    s.state(w, amp)
+    PK.jvp(np.ascontiguousarray(out[0]), s.a, s.b, s.dt_mat, s.l_mat, jx)
+    assert np.max(np.abs(jx - rhs[0])) < 1e-9 * np.max(np.abs(rhs[0]))
 
 
 # ------------------------------------------------------------------ the orbit
@@ -180,25 +195,63 @@ FULL_GRID = [(n, b, w) for n in (2, 10, 60, 300) for b in (10.0, 127.0, 1000.0)
              for w in (10.0, 50.0, 100.0, 120.0, 180.0, 300.0)]
 
 
+def _agrees_with_time_domain(col, omega, gamma_p, t):
+    """A periodic onset gamma_p against the time domain's search result t.
+
+    Within 5e-4 (the time domain's rtol 1e-4 and its margin error near onset) they agree.
+    A wider gap has been, on this grid, one of two things, and both are checked rather than
+    tolerated: (a) the time domain's own step error in the margin (~1e-5..5e-5 of g at
+    its default step), which a flat margin near onset (|d margin / d ln Gamma| ~ 0.02 at
+    beta = 10) turns into a 0.1-0.2 % error of its Gamma_c; (b) a second attractor of the
+    weakly damped column that the time domain's start (the linear steady state) falls
+    into, which fires the criterion below the stable orbit's onset (N = 60 and 300,
+    beta = 10, 50 rad/s: 1.6 %). At the geometric mean of the two onsets, the time domain
+    started on the periodic orbit (or the linear state where none exists) with its step
+    refined four times must give the verdict the periodic model gives there.
+    """
+    if abs(gamma_p / t.gamma - 1) < 5e-4:
+        return
+    g_mid = math.sqrt(gamma_p * t.gamma)
+    drive = Drive.from_froude(g_mid, omega)
+    holds = g_mid < gamma_p
+    start = "periodic" if holds else "linear"
+    coarse = simulate(col, drive, criterion="force", start=start)
+    fine = simulate(col, drive, criterion="force", start=start, dt=coarse.dt / 4)
+    assert fine.converged, (gamma_p, t.gamma, fine.convergence)
+    assert (fine.margin_force > 0) == holds, (gamma_p, t.gamma, g_mid, fine.margin_force)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("n,beta,omega", FULL_GRID)
 def test_periodic_onset_matches_time_domain_on_the_full_grid(n, beta, omega):
-    """The issue's grid. Where the periodic model does not claim an onset (a lower contact
-    unloads first, harmonics not converged at weak damping, an unstable orbit) the test
-    checks that it says so and that auto's answer is the time domain's."""
+    """The issue's grid, against the time domain with its own transient (the slowest decay
+    rate of the damped linear column plus a measured tail, which is what lets it call an
+    onset converged; a fixed 12 e-folds is too short for that check at these drives).
+
+    Where the periodic model does not claim an onset at rtol 1e-6 (a lower contact
+    unloads first, harmonics not converged at weak damping, an unstable orbit) it must
+    say why, and auto at rtol 1e-4 must not be wrong: the time domain's answer, or a
+    periodic answer that converged at the looser tolerance and agrees, or a search that
+    says it did not converge. Where the time domain cannot certify its own onset (weak
+    damping on long columns: the margin's measured tail is as large as the margin), it
+    must say so. Agreement: ``_agrees_with_time_domain``."""
     col = Column(n_beads=n, beta=beta)
-    transient = 12.0 / _slowest_decay(col)
+    sim = {"max_bead_steps": 2e10}
     t = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-4,
-                        sim_options={"transient": transient, "max_bead_steps": 2e10})
+                        sim_options=sim)
+    assert t.converged or "margin error" in t.message, t.message
     p = critical_froude(col, omega, criterion="force", model="periodic", rtol=1e-6)
     if not p.converged:
         assert p.message, p
-        a = critical_froude(col, omega, criterion="force", rtol=1e-4,
-                            sim_options={"transient": transient, "max_bead_steps": 2e10})
-        assert a.model == "timedomain" and a.gamma == pytest.approx(t.gamma, rel=1e-12)
+        a = critical_froude(col, omega, criterion="force", rtol=1e-4, sim_options=sim)
+        if a.model == "timedomain":
+            assert a.gamma == pytest.approx(t.gamma, rel=1e-12)
+        elif a.converged:
+            _agrees_with_time_domain(col, omega, a.gamma, t)
+        else:
+            assert "not converged" in a.message, a.message
         return
-    assert t.converged, t.message
-    assert abs(p.gamma / t.gamma - 1) < 5e-4, (p.gamma, t.gamma)
+    _agrees_with_time_domain(col, omega, p.gamma, t)
 
 
 def test_onset_orbit_has_zero_margin_and_bordered_newton_is_quadratic():

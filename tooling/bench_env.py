@@ -10,7 +10,9 @@ env's default box, Gamma 0.002..3 x w0 20..500 rad/s, log scales) from a fixed s
   the cheap closed forms.
 * Randomized columns: a fresh ``ColumnDistribution()`` draw every 32 trials (one
   episode), a fresh model per column, so the per-column setup is included, amortised
-  over the episode.
+  over the episode: the curve model (which builds the column's onset nodes), the
+  periodic model at rtol 1e-3 (each drive's orbit, the onset only where no orbit holds)
+  and ``auto``.
 * Vector env: ``BeadColumnVectorEnv`` with num_envs sub-envs sharing one model, warm.
 """
 
@@ -41,6 +43,25 @@ def _run(env: BeadColumnEnv, actions: np.ndarray, seed: int = 0) -> tuple[float,
         if term or trunc:
             env.reset()
     return time.perf_counter() - t0, counts
+
+
+def _randomized(actions: np.ndarray, n_cols: int, model: str, options: dict | None
+                ) -> tuple[float, dict]:
+    """One 32-trial episode on each of ``n_cols`` fresh ``ColumnDistribution`` draws (the
+    same draws, seed 7, for every model), a fresh model per column."""
+    dist = ColumnDistribution()
+    crng = np.random.default_rng(7)
+    n = len(actions)
+    counts: dict[str, int] = {}
+    wall = 0.0
+    for j in range(n_cols):
+        col = dist.sample(crng)
+        e = BeadColumnEnv(column=col, model=model, model_options=options)
+        w, c = _run(e, actions[(32 * j) % n:][:32])
+        wall += w
+        for k, v in c.items():
+            counts[k] = counts.get(k, 0) + v
+    return wall, counts
 
 
 def _mix(counts: dict) -> str:
@@ -105,20 +126,15 @@ def bench_env(quick: bool = False, progress: bool = True, echo: bool = False) ->
         wall, c = _run(BeadColumnEnv(model=name), pool)
         lines.append(f"| single | paper | {name} | {n} | {wall:.2f} | {n / wall:,.0f} | "
                      f"{_mix(c)} |")
-    # randomized: a fresh column and a fresh model every 32 trials
-    dist = ColumnDistribution()
-    crng = np.random.default_rng(7)
-    t0 = time.perf_counter()
-    counts: dict[str, int] = {}
-    for j in range(n_cols):
-        col = dist.sample(crng)
-        e = BeadColumnEnv(column=col, model="curve")
-        _, c = _run(e, pool[(32 * j) % n:][:32])
-        for k, v in c.items():
-            counts[k] = counts.get(k, 0) + v
-    wall = time.perf_counter() - t0
-    lines.append(f"| single, fresh model per column | {n_cols} random | curve | {32 * n_cols} "
-                 f"| {wall:.2f} | {32 * n_cols / wall:,.1f} | {_mix(counts)} |")
+    # randomized: a fresh column and a fresh model every 32 trials; the curve (the
+    # default) builds each column's nodes, the periodic model (rtol 1e-3, its margin the
+    # orbit's top force) and auto answer each drive by itself
+    for name, opts in (("curve", None), ("periodic", {"rtol": 1e-3}), ("auto", None)):
+        wall, counts = _randomized(pool, n_cols, name, opts)
+        label = name + (" (rtol 1e-3)" if opts else "")
+        lines.append(f"| single, fresh model per column | {n_cols} random | {label} | "
+                     f"{32 * n_cols} | {wall:.2f} | {32 * n_cols / wall:,.1f} | "
+                     f"{_mix(counts)} |")
     for k in VECTOR_SIZES:
         steps = max(n // k, 1)
         acts = np.random.default_rng(k).uniform(-1, 1, (steps, k, 2)).astype(np.float32)

@@ -64,13 +64,23 @@ def _latest(out: Path) -> tuple[int, Path, Path | None, Path | None] | None:
     return max(cands, key=lambda c: c[0]) if cands else None
 
 
+class _ConstantRate:
+    """A picklable constant learning-rate schedule (SB3 calls it with the progress)."""
+
+    def __init__(self, value: float):
+        self.value = value
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.value
+
+
 def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
           env_kwargs: dict[str, Any] | None = None, seed: int = 0, n_envs: int | None = None,
           resume: bool = False, tensorboard: bool = False,
           hyperparams: str | Path | HyperParams | None = None, eval_freq: int = 2000,
           eval_columns: int = 4, checkpoint_freq: int = 5000, progress: bool = True,
           torch_threads: int | None = 1, max_minutes: float | None = None,
-          verbose: int = 0) -> TrainResult:
+          learning_rate: float | None = None, verbose: int = 0) -> TrainResult:
     """Train (or resume) a stable-baselines3 agent on ``shakenv/BeadColumn-v0``.
 
     Parameters
@@ -108,6 +118,10 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         Stop this run after so many wall-clock minutes of learning (the model is saved
         as usual; ``train_config.json`` records where it stopped). A resumed run can
         continue it.
+    learning_rate : float, optional
+        A constant learning rate over the hyperparameters' (on a resumed model over its
+        saved schedule: e.g. a smaller one to fine-tune on another env); recorded in the
+        run's entry of ``train_config.json``.
     """
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -152,8 +166,12 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     elif norm is not None:
         venv = VecNormalize(venv, **norm)
     tb = str(out / "tb") if tensorboard else None
+    lr_over = {} if learning_rate is None else {
+        "learning_rate": float(learning_rate),
+        "lr_schedule": _ConstantRate(float(learning_rate))}
     if latest is not None:
-        model = cls.load(str(latest[1]), env=venv, device="cpu", tensorboard_log=tb)
+        model = cls.load(str(latest[1]), env=venv, device="cpu", tensorboard_log=tb,
+                         custom_objects=lr_over or None)
         if hp.algo == "sac" and latest[3] is not None:
             model.load_replay_buffer(str(latest[3]))
         model.set_random_seed(seed + done_before)
@@ -161,7 +179,11 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         model = cls(hp.policy, venv, seed=seed, device="cpu", tensorboard_log=tb,
                     # a copy: SB3 adds its own entries to the dict it is given
                     policy_kwargs=dict(hp.policy_kwargs) or None, verbose=verbose,
-                    **hp.algo_kwargs)
+                    **{**hp.algo_kwargs, **({"learning_rate": float(learning_rate)}
+                                            if learning_rate is not None else {})})
+    if learning_rate is not None and not (math.isfinite(learning_rate)
+                                          and 0 < learning_rate < 1):
+        raise ValueError(f"learning_rate must be in (0, 1), got {learning_rate!r}")
     if max_minutes is not None and not max_minutes > 0:
         raise ValueError(f"max_minutes must be > 0, got {max_minutes!r}")
     callback, columns, stopper = make_callbacks(
@@ -191,7 +213,8 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
                                                and stopper.stopped_at is not None),
                  "steps_per_second": round(steps_run / learn_time, 3) if learn_time > 0
                  else None,
-                 "resumed_from": str(latest[1]) if latest is not None else None})
+                 "resumed_from": str(latest[1]) if latest is not None else None,
+                 "learning_rate": learning_rate})
     import stable_baselines3
 
     config = {

@@ -45,6 +45,9 @@ def register(sub) -> None:
     p.add_argument("--max-minutes", type=float, default=None,
                    help="stop after this many wall-clock minutes of learning (a budget on a "
                    "shared machine; the model is saved; --resume continues)")
+    p.add_argument("--learning-rate", type=float, default=None,
+                   help="constant learning rate over the YAML's (and over a resumed "
+                   "model's own, e.g. a smaller one to fine-tune on another env)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=count(0, 2), default=0, help="stable-baselines3 verbosity")
 
@@ -58,7 +61,7 @@ def register(sub) -> None:
                     hyperparams=args.hyperparams, eval_freq=args.eval_freq,
                     eval_columns=args.eval_columns, checkpoint_freq=args.checkpoint_freq,
                     progress=not args.no_progress, max_minutes=args.max_minutes,
-                    verbose=args.verbose)
+                    learning_rate=args.learning_rate, verbose=args.verbose)
         print(f"{args.algo}: {res.num_timesteps} timesteps in {res.out_dir} "
               f"({res.wall_time:.1f} s this run, {res.steps_per_second:.1f} env steps/s)"
               + (f"; resumed from {res.resumed_from}" if res.resumed_from else ""))

@@ -70,16 +70,24 @@ class PeriodicModel(Model):
     name = "periodic"
     options = {"rtol": 1e-6, "harmonics": "auto", "stability": True, "certify": True}
     criteria = ("force",)
-    #: measured throughput of the block elimination (flop/s) and eliminations per answer
-    #: (a few Newton steps on two levels of harmonics), for ``cost_estimate``
-    ELIMINATION_FLOPS = 5e9
+    #: cost model of one block elimination, t = N (4.7 M³ / ELIMINATION_FLOPS +
+    #: BEAD_OVERHEAD) seconds (LAPACK at 10-20 Gflop/s on the large blocks, per-bead
+    #: call and chord overheads on the small ones), and eliminations per answer (a few
+    #: Newton steps on two levels of harmonics), for ``cost_estimate``
+    ELIMINATION_FLOPS = 15e9
+    BEAD_OVERHEAD = 6e-6
     ELIMINATIONS = 12
     #: an onset (``threshold=True``) is solved where the top of the column is weightless
-    #: once a cycle, and its spectrum is far broader than the first guess: measured on the
-    #: paper's column, H ~ 13 at 120 rad/s, 50-90 at 20-28 rad/s (rtol 1e-3) and H w0 / w_1
-    #: ~ 24 at rtol 1e-5, with 9-11 eliminations at 120 rad/s and 18-36 below 30 rad/s
-    ONSET_HARMONICS_PER_W1 = 16.0
-    ONSET_ELIMINATIONS = 20
+    #: once a cycle, and its spectrum is far broader than the first guess, the more so
+    #: the weaker the damping: H ~ ONSET_HARMONICS (w_c / w0) (w_1 / w_c)^0.41 with
+    #: w_c = 2 / c the frequency at which the contacts' damping ratio c w / 2 reaches 1
+    #: (c the damping-to-stiffness ratio of the contacts). Fitted to the onsets' H at
+    #: rtol 1e-3 on the paper's column (beta = 127), on N = 300 and on beta = 15 and 1000
+    #: (w_c = 662, 5600 and 84 rad/s), 10-300 rad/s: within ~20 % where H is not capped;
+    #: eliminations per onset measured 2-25 (up to 107 where the top force minimum has
+    #: kinks and brentq takes over)
+    ONSET_HARMONICS = 3.7
+    ONSET_ELIMINATIONS = 15
 
     def check_options(self, options):
         check_positive("rtol", options["rtol"])
@@ -106,20 +114,29 @@ class PeriodicModel(Model):
         return None
 
     def cost_estimate(self, column: Column, omega: float, threshold: bool = False) -> float:
-        """~ELIMINATIONS block eliminations of 4.7 N M³ flops, M from the first guess of
-        the harmonics and one level above it; for an onset, ONSET_ELIMINATIONS at the
-        onset orbit's measured breadth, H ~ ONSET_HARMONICS_PER_W1 w_1 / w0."""
+        """~ELIMINATIONS block eliminations, M from the first guess of the harmonics and
+        one level above it; for an onset, ONSET_ELIMINATIONS at the onset orbit's
+        breadth (the class attributes). Seconds: 0.12-1.4 x the measured times of
+        ``critical_froude(model="periodic", rtol=1e-3)`` on the paper's column, N = 300
+        and beta = 15, 10-300 rad/s (pessimistic where H is capped or low w0 on long
+        columns), so that auto picks the orbit there wherever it was measured faster."""
         w = max(omega, lowest_supported_omega(column))
         if self.config["harmonics"] != "auto":
             h = int(self.config["harmonics"])
         elif threshold:
-            h = min(MAX_HARMONICS, max(default_harmonics(column, w), math.ceil(
-                self.ONSET_HARMONICS_PER_W1 * lowest_frequency(column) / w)))
+            w1 = lowest_frequency(column)
+            ratio = float(column.linear_dampings[-1] / column.linear_stiffnesses[-1])
+            w_c = 2.0 / ratio if ratio > 0 else math.inf
+            breadth = (self.ONSET_HARMONICS * w1 / w) if not math.isfinite(w_c) else (
+                self.ONSET_HARMONICS * (w_c / w) * (w1 / w_c) ** 0.41)
+            h = min(MAX_HARMONICS, max(default_harmonics(column, w), math.ceil(breadth)))
         else:
             h = default_harmonics(column, w)
         m = 2 * math.ceil(1.5 * h) + 1 if not threshold else 2 * h + 1
         count = self.ONSET_ELIMINATIONS if threshold else self.ELIMINATIONS
-        return 1e-3 + count * elimination_flops(column.n_beads, m) / self.ELIMINATION_FLOPS
+        n = column.n_beads
+        return 1e-3 + count * (elimination_flops(n, m) / self.ELIMINATION_FLOPS
+                               + n * self.BEAD_OVERHEAD)
 
     def _orbit(self, column: Column, drive: Drive):
         c = self.config

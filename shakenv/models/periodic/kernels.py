@@ -31,7 +31,10 @@ b_k = dF_k/d delta_k' = D_k (1+e)^{1/2}. Bead j couples only to j - 1 and j + 1:
 a block-tridiagonal matrix, eliminated here from the top bead down (``factor_solve``:
 p_j = X_j p_{j-1} + y_j), O(N M³) flops, exact. The right-hand sides (the Newton residual
 and the sensitivity to the amplitude, for the bordered onset solve) ride along in the
-same sweep, so no factorisation is stored beyond the X_j.
+same sweep. The LU factors of the pivot blocks B_j are kept (N M² floats, what the X_j
+took before), so that the same Jacobian solves further right-hand sides in O(N M²)
+(``forward_solve`` + ``back_substitute``): the chord steps of ``shakenv.periodic``'s
+Newton iterations.
 """
 
 from __future__ import annotations
@@ -39,7 +42,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.np.linalg import F_INT_nbtype as LAPACK_INT_NB
+from numba.np.linalg import F_INT_nptype, ensure_lapack
+
+#: the pivots' integer type (int32, or int64 with an ILP64 LAPACK)
+LAPACK_INT = F_INT_nptype
+
+ensure_lapack()
 
 
 @njit(cache=True)
@@ -118,60 +128,44 @@ def residual(w, force, l_mat, out):
                 out[j, i] += force[j + 1, i]
 
 
+#: LAPACK's dgesv through numba's own binding (the symbol numba's np.linalg.solve calls):
+#: it leaves the LU factors and pivots in place, which ``np.linalg.solve`` discards, so
+#: that later right-hand sides cost O(M²) per bead instead of O(M³) (``forward_solve``)
+_xgesv = types.ExternalFunction("numba_xgesv", types.intc(
+    types.char, types.intp, types.intp, types.CPointer(types.float64), types.intp,
+    types.CPointer(LAPACK_INT_NB), types.CPointer(types.float64), types.intp))
+_KIND_D = ord("d")
+
+
 @njit(cache=True)
-def _block(a_k, b_k, dt_mat, out, sign):
-    """out += sign * G_k, G_k = diag(a_k) + diag(b_k) dt_mat."""
-    m = a_k.shape[0]
+def _lu_solve(lu, piv, x):
+    """x <- A^{-1} x for one vector x (M,) from dgesv's factors of A: column-major
+    (``lu[k, i]`` holds row i of column k) with 1-based pivots (row i swapped with row
+    piv[i] - 1), L unit lower, U upper."""
+    m = lu.shape[0]
     for i in range(m):
-        bi = sign * b_k[i]
-        for j in range(m):
-            out[i, j] += bi * dt_mat[i, j]
-        out[i, i] += sign * a_k[i]
-
-
-#: up to this block size the elimination uses its own in-place LU (no LAPACK call
-#: overhead: 3.8 against 6.2 us per block at M = 17, equal at M = 27 on this machine)
-SMALL_BLOCK = 21
-
-
-@njit(cache=True)
-def _lu_solve_inplace(a, b):
-    """Solve a x = b in place (b becomes x) by Gaussian elimination with partial pivoting;
-    a (M, M) is overwritten. For the small blocks of ``factor_solve``."""
-    m = a.shape[0]
-    r = b.shape[1]
+        p = piv[i] - 1
+        if p != i:
+            x[i], x[p] = x[p], x[i]
     for k in range(m):
-        p = k
-        mx = abs(a[k, k])
-        for i in range(k + 1, m):
-            if abs(a[i, k]) > mx:
-                mx = abs(a[i, k])
-                p = i
-        if p != k:
-            for c in range(m):
-                a[k, c], a[p, c] = a[p, c], a[k, c]
-            for c in range(r):
-                b[k, c], b[p, c] = b[p, c], b[k, c]
-        inv = 1.0 / a[k, k]
-        for i in range(k + 1, m):
-            f = a[i, k] * inv
-            if f != 0.0:
-                for c in range(k + 1, m):
-                    a[i, c] -= f * a[k, c]
-                for c in range(r):
-                    b[i, c] -= f * b[k, c]
+        xk = x[k]
+        if xk != 0.0:
+            col = lu[k]
+            for i in range(k + 1, m):
+                x[i] -= col[i] * xk
     for k in range(m - 1, -1, -1):
-        inv = 1.0 / a[k, k]
-        for c in range(r):
-            acc = b[k, c]
-            for j in range(k + 1, m):
-                acc -= a[k, j] * b[j, c]
-            b[k, c] = acc * inv
+        x[k] /= lu[k, k]
+        xk = x[k]
+        if xk != 0.0:
+            col = lu[k]
+            for i in range(k):
+                x[i] -= col[i] * xk
 
 
 @njit(cache=True)
-def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store):
-    """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS.
+def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
+    """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS,
+    keeping the factors of each pivot block for later right-hand sides.
 
     Parameters
     ----------
@@ -181,61 +175,102 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, x_store, y_store):
         omega D and omega² D².
     rhs : (R, N, M)
         R right-hand sides.
-    x_store : (N, M, M), y_store : (R, N, M)
-        Workspace/outputs: p_j = X_j p_{j-1} + y_j (p_0 = 0).
+    lu_store : (N, M, M), piv_store : (N, M) LAPACK integers, y_store : (R, N, M)
+        Outputs: the LU factors of B_j (column-major, LAPACK's layout) and the y_j of
+        p_j = X_j p_{j-1} + y_j (p_0 = 0), X_j = B_j^{-1} G_j (used and dropped on the
+        way: ``back_substitute`` applies X_j as B_j^{-1} G_j).
+
+    Returns 0, or LAPACK's info of the first singular pivot block (then nothing after it
+    is valid).
     """
     n, m = a.shape
     nr = rhs.shape[0]
-    bmat = np.empty((m, m))
-    rhs_blk = np.empty((m, m + nr))
-    tmp = np.empty((m, m))
+    dt_t = np.ascontiguousarray(dt_mat.T)
+    rt = np.empty((m + nr, m))  # column-major (M, M + R): [G_j | rhs_j], then the solution
+    xt = np.empty((m, m))  # X_{j+1}^T
+    dxt = np.empty((m, m))  # (omega D X_{j+1})^T = X^T (omega D)^T
     gy = np.empty(m)
     for j in range(n - 1, -1, -1):
-        # B_j = L + G_{j-1} + G_j - G_j X_{j+1}   (bead j+1 in 1-based numbering)
-        bmat[:, :] = l_mat
-        _block(a[j], b[j], dt_mat, bmat, 1.0)  # G of the contact below (contact j)
-        if j + 1 < n:
-            _block(a[j + 1], b[j + 1], dt_mat, bmat, 1.0)
-            # G_{j+1} X_{j+1}: a * X + b * (D X)
-            xn = x_store[j + 1]
-            tmp[:, :] = dt_mat @ xn
+        # B_j = L + G_j + G_{j+1} - G_{j+1} X_{j+1}, built transposed (= column-major);
+        # L = omega² D² is symmetric; G^T[c, i] = b_i D[i, c] + a_i delta_ic
+        bt = lu_store[j]
+        bt[:, :] = l_mat
+        for c in range(m):
             for i in range(m):
-                ai = a[j + 1, i]
-                bi = b[j + 1, i]
-                for c in range(m):
-                    bmat[i, c] -= ai * xn[i, c] + bi * tmp[i, c]
-        # right-hand sides: [G_j | r_j + G_{j+1} y_{j+1}]
-        for i in range(m):
+                bt[c, i] += b[j, i] * dt_t[c, i]
+            bt[c, c] += a[j, c]
+        if j + 1 < n:
+            dxt[:, :] = xt @ dt_t
             for c in range(m):
-                rhs_blk[i, c] = b[j, i] * dt_mat[i, c]
-            rhs_blk[i, i] += a[j, i]
+                for i in range(m):
+                    bt[c, i] += (b[j + 1, i] * dt_t[c, i] - a[j + 1, i] * xt[c, i]
+                                 - b[j + 1, i] * dxt[c, i])
+                bt[c, c] += a[j + 1, c]
+        # right-hand sides, column by column: G_j, then r_j + G_{j+1} y_{j+1}
+        for c in range(m):
+            for i in range(m):
+                rt[c, i] = b[j, i] * dt_t[c, i]
+            rt[c, c] += a[j, c]
         for r in range(nr):
             if j + 1 < n:
                 yn = y_store[r, j + 1]
                 gy[:] = dt_mat @ yn
                 for i in range(m):
-                    rhs_blk[i, m + r] = rhs[r, j, i] + a[j + 1, i] * yn[i] + b[j + 1, i] * gy[i]
+                    rt[m + r, i] = rhs[r, j, i] + a[j + 1, i] * yn[i] + b[j + 1, i] * gy[i]
             else:
                 for i in range(m):
-                    rhs_blk[i, m + r] = rhs[r, j, i]
-        if m <= SMALL_BLOCK:
-            _lu_solve_inplace(bmat, rhs_blk)
-            sol = rhs_blk
-        else:
-            sol = np.linalg.solve(bmat, rhs_blk)
-        x_store[j] = sol[:, :m]
+                    rt[m + r, i] = rhs[r, j, i]
+        piv = piv_store[j]
+        info = _xgesv(_KIND_D, m, m + nr, bt.ctypes, m, piv.ctypes, rt.ctypes, m)
+        if info != 0:
+            return info
+        xt[:, :] = rt[:m]
         for r in range(nr):
-            y_store[r, j] = sol[:, m + r]
+            y_store[r, j] = rt[m + r]
+    return 0
 
 
 @njit(cache=True)
-def back_substitute(x_store, y_store, out):
-    """p_1 = y_1, p_j = X_j p_{j-1} + y_j for each right-hand side; out is (R, N, M)."""
+def _matvec(mat, v, out):
+    """out = mat @ v without a temporary (the small products of the chord solves)."""
+    np.dot(mat, v, out)
+
+
+@njit(cache=True)
+def forward_solve(a, b, dt_mat, lu_store, piv_store, rhs, y_store):
+    """The y_j of new right-hand sides with the factors that ``factor_solve`` kept (and
+    the a, b it was given): O(N M²) instead of O(N M³)."""
+    nr, n, m = rhs.shape
+    gy = np.empty(m)
+    for r in range(nr):
+        for j in range(n - 1, -1, -1):
+            v = y_store[r, j]
+            v[:] = rhs[r, j]
+            if j + 1 < n:
+                yn = y_store[r, j + 1]
+                _matvec(dt_mat, yn, gy)
+                for i in range(m):
+                    v[i] += a[j + 1, i] * yn[i] + b[j + 1, i] * gy[i]
+            _lu_solve(lu_store[j], piv_store[j], v)
+
+
+@njit(cache=True)
+def back_substitute(a, b, dt_mat, lu_store, piv_store, y_store, out):
+    """p_1 = y_1, p_j = B_j^{-1} (G_j p_{j-1}) + y_j for each right-hand side; out is
+    (R, N, M)."""
     nr, n, m = y_store.shape
+    dp = np.empty(m)
     for r in range(nr):
         out[r, 0] = y_store[r, 0]
         for j in range(1, n):
-            out[r, j] = x_store[j] @ out[r, j - 1] + y_store[r, j]
+            p = out[r, j - 1]
+            g = out[r, j]
+            _matvec(dt_mat, p, dp)
+            for i in range(m):
+                g[i] = a[j, i] * p[i] + b[j, i] * dp[i]
+            _lu_solve(lu_store[j], piv_store[j], g)
+            for i in range(m):
+                g[i] += y_store[r, j, i]
 
 
 @njit(cache=True)

@@ -52,6 +52,10 @@ STEP_TOL = 1e-9
 NEWTON_MAXIT = 30
 MAX_CONTINUATION_STEPS = 12
 HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
+#: A chord step (the last factorisation reused) is kept only if it is at most this
+#: fraction of the step before it: the error it leaves is then below 0.1 of that step, so
+#: the stopping tests written for Newton's quadratic convergence keep their meaning.
+CHORD_RATE = 0.1
 
 
 # --------------------------------------------------------------------------- threads
@@ -166,6 +170,13 @@ def elimination_flops(n: int, m: int) -> float:
     return 4.7 * n * float(m) ** 3
 
 
+def chord_flops(n: int, m: int) -> float:
+    """Flops of one solve with a kept factorisation (``PK.forward_solve`` +
+    ``back_substitute``) for two right-hand sides: per bead and side two triangular
+    solves (2 M²) and two products with D (4 M²), ~12 N M² in all."""
+    return 12.0 * n * float(m) ** 2
+
+
 class _OverBudget(Exception):
     """Raised by ``_Solver.solve2`` when a search has spent its ``_Budget``."""
 
@@ -180,9 +191,9 @@ class _Budget:
         self.spent = 0.0
         self.count = 0
 
-    def spend(self, flops: float) -> None:
+    def spend(self, flops: float, count: bool = True) -> None:
         self.spent += flops
-        self.count += 1
+        self.count += int(count)
         if self.spent > self.flops:
             raise _OverBudget
 
@@ -213,11 +224,16 @@ class _Solver:
         self.b = np.empty(shape)
         self.res = np.empty(shape)
         self.rhs = np.empty((2, n, m))
-        self.x_store = np.empty((n, m, m))
+        self.lu_store = np.empty((n, m, m))
+        self.piv_store = np.empty((n, m), dtype=PK.LAPACK_INT)
+        self.a0 = np.empty(shape)  # the coefficients of the kept factorisation
+        self.b0 = np.empty(shape)
+        self.factored = False
         self.y_store = np.empty((2, n, m))
         self.sol = np.empty((2, n, m))
         self.weights = np.empty(m)
         self.factorizations = 0
+        self.chord_solves = 0
 
     def state(self, w: np.ndarray, amp: float) -> float:
         """Forces and residual at (w, amp); returns min(1 + e), the orbit exists if > 0."""
@@ -231,17 +247,41 @@ class _Solver:
         """RMS residual in units of g."""
         return float(np.sqrt(np.mean(self.res * self.res))) / self.column.gravity
 
-    def solve2(self) -> None:
-        """J^{-1} [R, dR/dA0] at the current state into self.sol[0], self.sol[1]."""
+    def solve2(self, fresh: bool = True) -> None:
+        """J^{-1} [R, dR/dA0] at the current state into self.sol[0], self.sol[1].
+
+        ``fresh``: factor the Jacobian at this state (one block elimination); else solve
+        with the factorisation kept from the last fresh call (a chord step, O(N M²);
+        the caller judges its contraction). NaN where the Jacobian is singular.
+        """
         self.rhs[0] = self.res
         self.rhs[1] = 0.0
         self.rhs[1, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)  # -G_0 cos
-        if self.budget is not None:
-            self.budget.spend(elimination_flops(self.n, self.m))
-        PK.factor_solve(self.a, self.b, self.dt_mat, self.l_mat, self.rhs, self.x_store,
-                        self.y_store)
-        PK.back_substitute(self.x_store, self.y_store, self.sol)
-        self.factorizations += 1
+        self.solve_rhs(self.rhs, self.y_store, self.sol, fresh)
+
+    def solve_rhs(self, rhs: np.ndarray, y_store: np.ndarray, out: np.ndarray,
+                  fresh: bool = True) -> None:
+        """out = J^{-1} rhs for rhs (R, N, M) (y_store: workspace of the same shape)."""
+        if fresh or not self.factored:
+            if self.budget is not None:
+                self.budget.spend(elimination_flops(self.n, self.m))
+            self.a0[:] = self.a
+            self.b0[:] = self.b
+            info = PK.factor_solve(self.a0, self.b0, self.dt_mat, self.l_mat, rhs,
+                                   self.lu_store, self.piv_store, y_store)
+            self.factorizations += 1
+            self.factored = info == 0
+            if info != 0:
+                out[:] = math.nan
+                return
+        else:
+            if self.budget is not None:
+                self.budget.spend(chord_flops(self.n, self.m), count=False)
+            PK.forward_solve(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
+                             rhs, y_store)
+            self.chord_solves += 1
+        PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
+                           y_store, out)
 
     def strain_step(self, dw: np.ndarray, d_amp: float = 0.0) -> float:
         """max |d delta_k| / Xi_k of a step dw (and a table amplitude step d_amp)."""
@@ -269,21 +309,30 @@ class _Solver:
 
     def newton(self, w: np.ndarray, amp: float, maxit: int = NEWTON_MAXIT
                ) -> tuple[np.ndarray | None, int, str, np.ndarray | None]:
-        """Newton with backtracking from w at fixed amp.
+        """Newton with backtracking from w at fixed amp, with chord steps.
 
-        Returns (w or None, iterations, why, dw/dA0 at the solution or None). The
-        sensitivity rides along with the last factorisation (one step before the final,
-        tiny update: its error is of the order of that update).
+        After a full step the next one reuses the factorisation (a chord step, O(N M²)):
+        kept only if it contracts by CHORD_RATE against the step before it, else the
+        Jacobian is refactored at that state and the Newton step taken instead. Returns
+        (w or None, iterations, why, dw/dA0 at the solution or None). The sensitivity
+        rides along with the last solve (one step before the final, tiny update, with the
+        Jacobian of the last factorisation: its error is of the order of the distance
+        travelled since, <~ 1e-6 relative at these tolerances).
         """
         lo = self.state(w, amp)
         if not lo > 0.0:
             return None, 0, "a contact is open at the initial guess", None
         r0 = self.rnorm()
+        size_prev = math.inf
+        chord = False
         for it in range(1, maxit + 1):
-            self.solve2()
+            self.solve2(fresh=not chord)
+            size = self.strain_step(self.sol[0])
+            if chord and not size <= CHORD_RATE * size_prev:
+                self.solve2(fresh=True)  # the frozen Jacobian no longer contracts enough
+                size = self.strain_step(self.sol[0])
             step = self.sol[0].copy()
             dw_da = -self.sol[1]
-            size = self.strain_step(step)
             if not math.isfinite(size):
                 self.state(w, amp)
                 return None, it, "singular Jacobian", None
@@ -305,6 +354,8 @@ class _Solver:
                     return None, it, "no descent (line search failed)", None
             w = w_try
             r0 = r1
+            chord = lam == 1.0
+            size_prev = size
         return None, maxit, f"no convergence in {maxit} Newton iterations", None
 
 
@@ -988,6 +1039,8 @@ class _OnsetSearch:
         lo = s.state(w, amp)
         tau_prev = None
         size_prev = math.inf
+        chord = False  # the last step was a full one: try the kept factorisation
+        was_chord = False
         spacing = 2.0 * math.pi / s.m
         for _ in range(maxit):
             if not lo > 0:
@@ -997,25 +1050,15 @@ class _OnsetSearch:
                     (tau - tau_prev + math.pi) % (2.0 * math.pi) - math.pi) > 2.0 * spacing:
                 return None
             tau_prev = tau
-            s.solve2()
+            got = self._bordered_step(f, tau, amp, fresh=not chord)
+            was_chord = chord
+            if chord and not (got is not None and got[2] <= CHORD_RATE * size_prev):
+                got = self._bordered_step(f, tau, amp, fresh=True)
+                was_chord = False
             self.iterations += 1
-            x1, x2 = s.sol[0], s.sol[1]
-            u = s._top_gradient(tau)
-            if s.n >= 2:
-                gx1 = float(u @ (x1[-2] - x1[-1]))
-                gx2 = float(u @ (x2[-2] - x2[-1]))
-                m_a = 0.0
-            else:  # the table is the top contact's lower side
-                gx1 = float(-u @ x1[0])
-                gx2 = float(-u @ x2[0])
-                m_a = float(u @ s.cos_tau)
-            denom = m_a - gx2
-            if denom == 0.0 or not math.isfinite(denom):
+            if got is None:
                 return None
-            d_amp = (gx1 - f) / denom
-            self.slope = denom  # d(min f_top)/dA0 at this point, (m/s²)/m
-            step = -x1 - x2 * d_amp
-            size = max(s.strain_step(step, d_amp), abs(d_amp) / amp)
+            step, d_amp, size = got
             lam = min(1.0, max_change * amp / abs(d_amp)) if d_amp != 0 else 1.0
             while True:
                 w_try = np.ascontiguousarray(w + lam * step)
@@ -1027,13 +1070,46 @@ class _OnsetSearch:
                 if lam < 1.0 / 64:
                     return None
             w, amp = w_try, a_try
-            if lam == 1.0 and (size < STEP_TOL or (
-                    size_prev < 1e-2 and size * (size / size_prev**2) * size
-                    < 0.1 * STEP_TOL)):
-                # in the quadratic regime the next step would be ~ (size/size_prev²) size²
+            # the next step, predicted: ~ (size / size_prev²) size² in Newton's quadratic
+            # regime, ~ (size / size_prev) size for a chord step (linear)
+            nxt = size * (size / size_prev) if was_chord else \
+                size * (size / size_prev**2) * size
+            if lam == 1.0 and (size < STEP_TOL or (size_prev < 1e-2
+                                                   and nxt < 0.1 * STEP_TOL)):
                 return w, amp
+            chord = lam == 1.0
             size_prev = size if lam == 1.0 else math.inf
         return None
+
+    def _bordered_step(self, f: float, tau: float, amp: float, fresh: bool):
+        """One step of the bordered system at the current state: (dw, dA0, size) or None.
+
+        One elimination (``fresh``) or chord solve with the two right-hand sides R and
+        dR/dA0, then dA0 = (u.x1 - f) / (m_A - u.x2) by the bordering lemma, u the top
+        force's gradient at this state (exact, whichever Jacobian solved the block part).
+        """
+        s = self.s
+        s.solve2(fresh=fresh)
+        x1, x2 = s.sol[0], s.sol[1]
+        u = s._top_gradient(tau)
+        if s.n >= 2:
+            gx1 = float(u @ (x1[-2] - x1[-1]))
+            gx2 = float(u @ (x2[-2] - x2[-1]))
+            m_a = 0.0
+        else:  # the table is the top contact's lower side
+            gx1 = float(-u @ x1[0])
+            gx2 = float(-u @ x2[0])
+            m_a = float(u @ s.cos_tau)
+        denom = m_a - gx2
+        if denom == 0.0 or not math.isfinite(denom):
+            return None
+        d_amp = (gx1 - f) / denom
+        self.slope = denom  # d(min f_top)/dA0 at this point, (m/s²)/m
+        step = -x1 - x2 * d_amp
+        size = max(s.strain_step(step, d_amp), abs(d_amp) / amp)
+        if not math.isfinite(size):
+            return None
+        return step, d_amp, size
 
     def brent_phase(self) -> tuple[np.ndarray, float] | None:
         """Phase 3: brentq on the bracket; a drive without an orbit counts as negative."""
@@ -1058,6 +1134,16 @@ class _OnsetSearch:
         amp, w, _ = min(self.points, key=lambda p: abs(p[0] - root))
         return w, amp
 
+    def _probe_above(self) -> None:
+        """Bound the bracket from above where nothing has failed or pulled yet (hi = inf,
+        e.g. after the Newton phases stalled just below a fold where the orbit ceases to
+        exist with the top force still positive): orbits at lo (1 + s), s = 1e-4, 4e-4,
+        ... up to 1, until one fails or its top force pulls."""
+        step = 1e-4
+        while not math.isfinite(self.hi) and step <= 1.0:
+            self.solve_at(self.lo * (1.0 + step))
+            step *= 4.0
+
     def run(self) -> tuple[np.ndarray | None, float, str]:
         got = self.bordered_phase()  # from the start orbit: usually enough
         if got is not None:
@@ -1066,6 +1152,8 @@ class _OnsetSearch:
             got = self.bordered_phase()
             if got is not None:
                 return got[0], got[1], "converged"
+        if self.lo > 0 and not math.isfinite(self.hi):
+            self._probe_above()
         got = self.brent_phase()
         if got is not None:
             return got[0], got[1], "converged (brentq: the top force minimum has kinks)"
@@ -1356,8 +1444,7 @@ def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | N
             s.state(w, amp)
         s.rhs[0] = s.res
         s.rhs[1] = rp
-        PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, s.rhs, s.x_store, s.y_store)
-        PK.back_substitute(s.x_store, s.y_store, s.sol)
+        s.solve_rhs(s.rhs, s.y_store, s.sol)
         return s.sol[0].copy(), s.sol[1].copy()
 
     # the first orbit, by Newton (with continuation in amplitude from rest)
@@ -1489,11 +1576,9 @@ def onset_sensitivities(onset: OnsetOrbit) -> tuple[np.ndarray, np.ndarray]:
     for r in range(2):  # R_j = L w_j - F_{j-1} + F_j
         rhs[r + 1] = -d_force[r]
         rhs[r + 1, :-1] += d_force[r, 1:]
-    x_store = np.empty((n, m, m))
     y_store = np.empty((3, n, m))
     sol = np.empty((3, n, m))
-    PK.factor_solve(s.a, s.b, s.dt_mat, s.l_mat, rhs, x_store, y_store)
-    PK.back_substitute(x_store, y_store, sol)
+    s.solve_rhs(rhs, y_store, sol)
     u = s._top_gradient(tau)  # d f_top(tau) = u . d delta_top; also fills s.weights
     if n >= 2:
         g = [float(u @ (sol[r][-2] - sol[r][-1])) for r in range(3)]
