@@ -15,6 +15,9 @@ Tables (no timed asserts; every ratio against a baseline measured in the same pr
 5. The geometric criterion's time-domain search started from the linear steady state
    (the default) and from the periodic orbit (``start="periodic"``): simulated and wall
    time per Gamma_c, and the two answers' difference.
+6. Low drive frequencies (5-30 rad/s on the paper's column): one force onset by the
+   periodic model (rtol 1e-4, Floquet check on) against the time-domain search at the
+   same rtol, each with the harmonics or simulated time it needed.
 """
 
 from __future__ import annotations
@@ -140,6 +143,28 @@ def _start_table(quick: bool) -> list[str]:
     return lines
 
 
+LOW_OMEGAS = (5.0, 10.0, 15.0, 20.0, 30.0)
+
+
+def _low_frequency_table(col: Column, quick: bool) -> list[str]:
+    lines = ["| w0 (rad/s) | periodic Gamma_c | H | eliminations | periodic wall (s) | "
+             "time-domain Gamma_c | simulated time (s) | time-domain wall (s) | "
+             "relative difference |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for w in (LOW_OMEGAS[-1:] if quick else LOW_OMEGAS):
+        t0 = time.perf_counter()
+        p = critical_froude(col, w, criterion="force", model="periodic", rtol=1e-4)
+        tp = time.perf_counter() - t0
+        t = critical_froude(col, w, criterion="force", model="timedomain", rtol=1e-4)
+        h = p.detail.orbit.harmonics if p.detail is not None else 0
+        cost = p.detail.factorizations if p.detail is not None else 0
+        flag = "" if p.converged and t.converged else " (not converged: " + (
+            "periodic" if not p.converged else "time domain") + ")"
+        lines.append(f"| {w:g} | {p.gamma:.6f} | {h} | {cost} | {tp:.3f} | {t.gamma:.6f} | "
+                     f"{t.simulated_time:.1f} | {t.wall_time:.3f} | "
+                     f"{abs(p.gamma / t.gamma - 1):.1e}{flag} |")
+    return lines
+
+
 def bench_periodic(quick: bool = False, out_dir=None) -> str:
     """All tables as markdown (``quick``: reduced sizes for the test suite); with
     ``out_dir``, table (4) is also drawn as ``work_precision_gamma_c_force.png`` there."""
@@ -167,4 +192,7 @@ def bench_periodic(quick: bool = False, out_dir=None) -> str:
     out += ["", "(5) The geometric criterion (time-domain search, rtol 1e-3) from the linear "
             "steady state and from the periodic orbit:", ""]
     out += _start_table(quick)
+    out += ["", "(6) Low drive frequencies, paper's column: one force onset (rtol 1e-4), the "
+            "periodic model with its Floquet check against the time-domain search:", ""]
+    out += _low_frequency_table(col, quick)
     return "\n".join(out)

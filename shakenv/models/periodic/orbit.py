@@ -1212,8 +1212,13 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
     start_amp = math.nan
     prior = None
     if guess is not None and guess.orbit.found and guess.orbit.w is not None:
-        start_w = np.ascontiguousarray(guess.orbit.w[:, 1:].T)
         start_amp = guess.gamma * g / omega**2
+        # the neighbour's orbit scaled with the amplitude (at the same Gamma, A0 goes as
+        # 1 / w0²): unscaled, the table moves less than the beads above it and the
+        # bottom contact of a weightless-top orbit opens (on the paper's column below
+        # ~60 rad/s every continued onset then restarted from the linear state)
+        start_w = np.ascontiguousarray(guess.orbit.w[:, 1:].T * (start_amp
+                                                                 / guess.amplitude))
         if auto and math.isfinite(guess.calibration):
             # continuation: start at the H the neighbour's calibrated tail predicts for
             # rtol / 2, with its calibration (one level instead of two or three); the
