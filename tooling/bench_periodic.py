@@ -6,9 +6,10 @@ Tables (no timed asserts; every ratio against a baseline measured in the same pr
    several rtol against the time-domain search (brent on ``shakenv.simulate``'s margin),
    errors against a periodic reference at rtol 1e-10 that the time-domain search
    confirms to its own accuracy.
-2. The critical curve at 200 frequencies over 40-400 rad/s by continuation in w0 (below
-   40 rad/s an onset orbit needs 140-200 harmonics and seconds to a minute each: the
-   time domain's range, see the README).
+2. The critical curve at 200 frequencies over 40-400 rad/s by continuation in w0, and
+   apart the frequencies of the issue's grid (200 over 5-400 rad/s) between 10 and
+   40 rad/s, where the onset orbit needs 55-200 harmonics (under ~9 rad/s more than
+   200: the time domain's range, see the README).
 3. Gamma_c against N (10 .. 10^4) at 120 rad/s, with the fitted exponent of cost ~ N^p.
 4. Work-precision of Gamma_c (force): the periodic model at fixed harmonics H, the
    time-domain search at several time steps.
@@ -38,6 +39,7 @@ __all__ = ["bench_periodic"]
 
 OMEGA = 120.0
 CURVE_FROM = 40.0  # rad/s: the lowest frequency of the critical-curve table
+LOW_CURVE_FROM = 10.0  # rad/s: the low-frequency part of the curve, reported apart
 
 
 def _speed_table(col: Column, quick: bool) -> tuple[list[str], float]:
@@ -69,10 +71,23 @@ def _curve_table(col: Column, quick: bool) -> list[str]:
     wall = time.perf_counter() - t0
     ok = sum(r.converged for r in res)
     i = int(np.argmin([r.gamma if r.converged else np.inf for r in res]))
-    return [f"Critical curve (force criterion, periodic model, rtol 1e-4): {n} frequencies "
-            f"over {CURVE_FROM:g}-400 rad/s (log-spaced) in {wall:.2f} s by continuation in w0; "
-            f"{ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
-            f"{res[i].omega:.1f} rad/s."]
+    lines = [f"Critical curve (force criterion, periodic model, rtol 1e-4): {n} frequencies "
+             f"over {CURVE_FROM:g}-400 rad/s (log-spaced) in {wall:.2f} s by continuation in "
+             f"w0; {ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
+             f"{res[i].omega:.1f} rad/s."]
+    # below CURVE_FROM, at the density of 200 frequencies over 5-400 rad/s (the issue's
+    # grid), from 10 rad/s: under ~9 rad/s onsets need more than 200 harmonics
+    low = [w for w in np.geomspace(5.0, 400.0, 200) if LOW_CURVE_FROM <= w < CURVE_FROM]
+    low = low[::8] if quick else low
+    t0 = time.perf_counter()
+    res = critical_curve(col, low, criterion="force", model="periodic", rtol=1e-4,
+                         progress=False)
+    wall = time.perf_counter() - t0
+    ok = sum(r.converged for r in res)
+    lines.append(f"The same below {CURVE_FROM:g} rad/s: {len(low)} frequencies over "
+                 f"{LOW_CURVE_FROM:g}-{CURVE_FROM:g} rad/s (those of 200 log-spaced over "
+                 f"5-400 rad/s) in {wall:.2f} s; {ok}/{len(low)} converged.")
+    return lines
 
 
 def _scaling_table(quick: bool) -> list[str]:
@@ -173,7 +188,7 @@ def bench_periodic(quick: bool = False, out_dir=None) -> str:
     out = [f"Machine: {machine_line()}", "",
            "(1) Gamma_c (force criterion), paper's scene, w0 = 120 rad/s. Reference: periodic "
            f"model at rtol 1e-10, Gamma_c = {ref:.10f}.", ""] + speed
-    out += ["", "(2) " + _curve_table(col, quick)[0], "",
+    out += ["", "(2) " + "\n".join(_curve_table(col, quick)), "",
             "(3) Gamma_c (force, rtol 1e-4, periodic) against N, w0 = 120 rad/s:", ""]
     out += _scaling_table(quick)
     out += ["", "(4) Work-precision of Gamma_c (force), paper's scene, w0 = 120 rad/s:", ""]

@@ -38,6 +38,14 @@ CERTIFY_RTOL = 1e-3
 FUTILE_SWING = 4.0
 
 
+#: ``threshold_curve`` continues from a neighbour's onset only up to this H: at the broad
+#: spectra of low w0 a continued onset inherits levels of harmonics it does not need
+#: and lost to a fresh solve (measured on the paper's column, rtol 1e-4, 17 onsets at
+#: 9-38 rad/s: 55 s continued against 9.4 s fresh, H 55-200); above (40-400 rad/s,
+#: H <= 48) it saves two thirds of the eliminations
+CONTINUE_MAX_HARMONICS = 64
+
+
 class PeriodicModel(Model):
     """The steady periodic orbit of the column (``shakenv.periodic_orbit``).
 
@@ -237,7 +245,8 @@ class PeriodicModel(Model):
                         progress=None) -> list[Threshold | None]:
         """Onsets by continuation in w0: the frequencies in increasing order, each onset
         started from its neighbour's (orbit and Gamma) when the two lie within 25 % in
-        w0 (``onset_orbit(guess=...)``); unsupported frequencies give None."""
+        w0 and the neighbour needed at most CONTINUE_MAX_HARMONICS harmonics
+        (``onset_orbit(guess=...)``); unsupported frequencies give None."""
         check_criterion(criterion)
         om = [float(w) for w in omegas]
         out: list[Threshold | None] = [None] * len(om)
@@ -249,7 +258,8 @@ class PeriodicModel(Model):
                 if progress is not None:
                     progress.update(1)
                 continue
-            guess = prev if prev is not None and abs(math.log(w / prev_w)) < 0.25 else None
+            guess = prev if (prev is not None and abs(math.log(w / prev_w)) < 0.25
+                             and prev.orbit.harmonics <= CONTINUE_MAX_HARMONICS) else None
             on = onset_orbit(column, w, rtol=rtol, harmonics=self.config["harmonics"],
                              stability=self.config["stability"], guess=guess)
             if math.isfinite(on.gamma):

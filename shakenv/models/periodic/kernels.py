@@ -589,3 +589,36 @@ def worst_tail(top_force, strain, strain_weight):
         if strain_weight * e > best[0]:
             best = (strain_weight * e, r, strain_weight * t)
     return best
+
+
+@njit(cache=True)
+def _envelope_harmonics(f, target):
+    """Smallest h whose tail bound 4 env(h + 1) (H - h) is <= target (H if none), env the
+    non-increasing envelope of |c_j| (the alias and both signs of j, as in
+    ``spectral_tail``; the sum of the tail beyond h is at most (H - h) env(h + 1))."""
+    c = trig_coefficients(f)
+    hmax = c.shape[0] - 1
+    run = 0.0
+    best = hmax
+    for h in range(hmax - 1, -1, -1):
+        v = abs(c[h + 1])
+        if v > run:
+            run = v
+        if 4.0 * run * (hmax - h) <= target:
+            best = h
+        else:
+            break
+    return best
+
+
+@njit(cache=True)
+def needed_harmonics(top_force, strain, strain_weight, target):
+    """The largest ``_envelope_harmonics`` over the top force (M,) and the contacts'
+    strains (N, M) weighted by strain_weight: how many harmonics this resolved orbit
+    actually uses to ``target`` (where a continuation to a neighbouring drive starts)."""
+    best = _envelope_harmonics(top_force, target)
+    for k in range(strain.shape[0]):
+        h = _envelope_harmonics(strain[k], target / strain_weight)
+        if h > best:
+            best = h
+    return best

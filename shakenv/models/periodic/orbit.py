@@ -544,6 +544,17 @@ def _measure(sol: _Solution) -> dict:
             "response": complex(2.0 * c1 / sol.amp), "residual": s.rnorm()}
 
 
+def _needed_harmonics(sol: _Solution, target: float) -> int:
+    """H at which the solution's own spectrum (top force, strains x 1.5, as in
+    ``_measure``) leaves a tail below target (``PK.needed_harmonics``)."""
+    s = sol.solver
+    s.state(sol.w, sol.amp)
+    top_force = (s.load[-1] + s.force[-1]) / s.load[-1]
+    return int(PK.needed_harmonics(np.ascontiguousarray(top_force),
+                                   np.ascontiguousarray(s.delta / s.xi[:, None]), 1.5,
+                                   target))
+
+
 def _resample(w: np.ndarray, m_new: int) -> np.ndarray:
     out = np.empty((w.shape[0], m_new))
     PK.resample(np.ascontiguousarray(w), m_new, out)
@@ -1219,10 +1230,15 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
         # ~60 rad/s every continued onset then restarted from the linear state)
         start_w = np.ascontiguousarray(guess.orbit.w[:, 1:].T * (start_amp
                                                                  / guess.amplitude))
-        if auto and math.isfinite(guess.calibration):
+        if auto and math.isfinite(guess.calibration) and \
+                guess.orbit.harmonics < MAX_HARMONICS:
             # continuation: start at the H the neighbour's calibrated tail predicts for
             # rtol / 2, with its calibration (one level instead of two or three); the
-            # level sequence goes on from there if this frequency needs more
+            # level sequence goes on from there if this frequency needs more. Not from a
+            # neighbour at the H cap: its tail is not geometric there, so its prediction
+            # is its own H and every later point would stay at the cap (measured: 20 s
+            # per onset at 10-40 rad/s on the paper's column, against 0.07-1.3 s alone);
+            # its orbit still starts each level
             h = max(default_harmonics(column, omega), guess.next_harmonics)
             prior = (guess.calibration, 0)
     iterations = factorizations = 0
@@ -1304,8 +1320,13 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
                     "not the physical state there, and this is not the physical onset")
     calibration = levels.calibration if len(levels.history) > 1 or prior else math.nan
     tail = meas["tail"]
-    next_h = tail.harmonics_at(0.5 * rtol * log_slope / max(1.0, calibration)) \
-        if math.isfinite(calibration) else orbit.harmonics
+    target = 0.5 * rtol * log_slope / max(1.0, calibration)
+    next_h = tail.harmonics_at(target) if math.isfinite(calibration) else orbit.harmonics
+    if math.isfinite(calibration):
+        # where the spectrum has fallen to its rounding floor the geometric fit is flat
+        # and predicts this H again (a continuation down from the H cap then stayed
+        # near it to 40 rad/s on the paper's column); the envelope bounds it directly
+        next_h = min(next_h, max(MIN_HARMONICS, _needed_harmonics(sol, target)))
     return OnsetOrbit(gamma=drive.froude(g), amplitude=amp, orbit=orbit,
                       iterations=iterations, factorizations=factorizations,
                       converged=converged, message=message, error_bound=gamma_error,
