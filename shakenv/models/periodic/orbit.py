@@ -283,6 +283,30 @@ class _Solver:
         PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
                            y_store, out)
 
+    def sensitivity(self, refine: int = 2) -> np.ndarray:
+        """J^{-1} dR/dA0 at the current state (-dw/dA0 along the orbit family), from the
+        kept factorisation with ``refine`` steps of iterative refinement against the
+        exact Jacobian here (``PK.jvp``): a factorisation from a few chord steps back
+        errs by the chord's contraction q (<= CHORD_RATE), each refinement multiplies
+        that by q again, so two leave <~ 1e-3 relative. O(N M²) when a factorisation is
+        kept, one elimination otherwise."""
+        rhs = np.zeros((1, self.n, self.m))
+        rhs[0, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)
+        y = np.empty_like(rhs)
+        x = np.empty_like(rhs)
+        fresh = not self.factored
+        self.solve_rhs(rhs, y, x, fresh=fresh)
+        if not fresh:
+            jx = np.empty((self.n, self.m))
+            dx = np.empty_like(rhs)
+            for _ in range(refine):
+                PK.jvp(np.ascontiguousarray(x[0]), self.a, self.b, self.dt_mat, self.l_mat,
+                       jx)
+                r = rhs - jx[None]
+                self.solve_rhs(r, y, dx, fresh=False)
+                x += dx
+        return x[0]
+
     def strain_step(self, dw: np.ndarray, d_amp: float = 0.0) -> float:
         """max |d delta_k| / Xi_k of a step dw (and a table amplitude step d_amp)."""
         dd = np.empty_like(dw)
@@ -314,10 +338,8 @@ class _Solver:
         After a full step the next one reuses the factorisation (a chord step, O(N M²)):
         kept only if it contracts by CHORD_RATE against the step before it, else the
         Jacobian is refactored at that state and the Newton step taken instead. Returns
-        (w or None, iterations, why, dw/dA0 at the solution or None). The sensitivity
-        rides along with the last solve (one step before the final, tiny update, with the
-        Jacobian of the last factorisation: its error is of the order of the distance
-        travelled since, <~ 1e-6 relative at these tolerances).
+        (w or None, iterations, why, dw/dA0 at the solution or None); the sensitivity is
+        ``sensitivity()`` at the solution.
         """
         lo = self.state(w, amp)
         if not lo > 0.0:
@@ -332,14 +354,13 @@ class _Solver:
                 self.solve2(fresh=True)  # the frozen Jacobian no longer contracts enough
                 size = self.strain_step(self.sol[0])
             step = self.sol[0].copy()
-            dw_da = -self.sol[1]
             if not math.isfinite(size):
                 self.state(w, amp)
                 return None, it, "singular Jacobian", None
             if size < STEP_TOL:  # at or below the rounding floor: take the step, done
                 w = np.ascontiguousarray(w - step)
                 if self.state(w, amp) > 0.0:
-                    return w, it, "converged", dw_da.copy()
+                    return w, it, "converged", -self.sensitivity()
             lam = 1.0
             while True:
                 w_try = w - lam * step
@@ -1087,10 +1108,24 @@ class _OnsetSearch:
                 size * (size / size_prev**2) * size
             if lam == 1.0 and (size < STEP_TOL or (size_prev < 1e-2
                                                    and nxt < 0.1 * STEP_TOL)):
+                self._slope_at(w, amp)
                 return w, amp
             chord = lam == 1.0
             size_prev = size if lam == 1.0 else math.inf
         return None
+
+    def _slope_at(self, w: np.ndarray, amp: float) -> None:
+        """self.slope = d(min f_top)/dA0 along the orbit family at the root (w, amp), from
+        the refined sensitivity (``_Solver.sensitivity``), not the last step's."""
+        s = self.s
+        s.state(w, amp)
+        _, tau = s.top_min()
+        x2 = s.sensitivity()
+        u = s._top_gradient(tau)
+        if s.n >= 2:
+            self.slope = -float(u @ (x2[-2] - x2[-1]))
+        else:
+            self.slope = float(u @ s.cos_tau) + float(u @ x2[0])
 
     def _bordered_step(self, f: float, tau: float, amp: float, fresh: bool):
         """One step of the bordered system at the current state: (dw, dA0, size) or None.
