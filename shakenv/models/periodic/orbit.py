@@ -283,13 +283,13 @@ class _Solver:
         PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
                            y_store, out)
 
-    def sensitivity(self, refine: int = 2) -> np.ndarray:
+    def sensitivity(self, refine: int = 1) -> np.ndarray:
         """J^{-1} dR/dA0 at the current state (-dw/dA0 along the orbit family), from the
         kept factorisation with ``refine`` steps of iterative refinement against the
         exact Jacobian here (``PK.jvp``): a factorisation from a few chord steps back
-        errs by the chord's contraction q (<= CHORD_RATE), each refinement multiplies
-        that by q again, so two leave <~ 1e-3 relative. O(N M²) when a factorisation is
-        kept, one elimination otherwise."""
+        errs by the chord's contraction q (<= CHORD_RATE, typically 0.04-0.1), each
+        refinement multiplies that by q again. O(N M²) when a factorisation is kept, one
+        elimination otherwise."""
         rhs = np.zeros((1, self.n, self.m))
         rhs[0, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)
         y = np.empty_like(rhs)
@@ -339,7 +339,8 @@ class _Solver:
         kept only if it contracts by CHORD_RATE against the step before it, else the
         Jacobian is refactored at that state and the Newton step taken instead. Returns
         (w or None, iterations, why, dw/dA0 at the solution or None); the sensitivity is
-        ``sensitivity()`` at the solution.
+        ``sensitivity(refine=0)`` at the solution (the kept factorisation's: it serves as
+        a predictor; the onset's slope is refined, ``_OnsetSearch._slope_at``).
         """
         lo = self.state(w, amp)
         if not lo > 0.0:
@@ -360,7 +361,8 @@ class _Solver:
             if size < STEP_TOL:  # at or below the rounding floor: take the step, done
                 w = np.ascontiguousarray(w - step)
                 if self.state(w, amp) > 0.0:
-                    return w, it, "converged", -self.sensitivity()
+                    # a predictor for the next amplitude: the kept factorisation as it is
+                    return w, it, "converged", -self.sensitivity(refine=0)
             lam = 1.0
             while True:
                 w_try = w - lam * step
@@ -1116,11 +1118,11 @@ class _OnsetSearch:
 
     def _slope_at(self, w: np.ndarray, amp: float) -> None:
         """self.slope = d(min f_top)/dA0 along the orbit family at the root (w, amp), from
-        the refined sensitivity (``_Solver.sensitivity``), not the last step's."""
+        the sensitivity refined once (``_Solver.sensitivity``), not the last step's."""
         s = self.s
         s.state(w, amp)
         _, tau = s.top_min()
-        x2 = s.sensitivity()
+        x2 = s.sensitivity(refine=1)  # error <= q² of the chord's contraction q <= 0.1
         u = s._top_gradient(tau)
         if s.n >= 2:
             self.slope = -float(u @ (x2[-2] - x2[-1]))
