@@ -200,7 +200,7 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
                 bt[c, i] += b[j, i] * dt_t[c, i]
             bt[c, c] += a[j, c]
         if j + 1 < n:
-            dxt[:, :] = xt @ dt_t
+            np.dot(xt, dt_t, dxt)
             for c in range(m):
                 for i in range(m):
                     bt[c, i] += (b[j + 1, i] * dt_t[c, i] - a[j + 1, i] * xt[c, i]
@@ -214,7 +214,7 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
         for r in range(nr):
             if j + 1 < n:
                 yn = y_store[r, j + 1]
-                gy[:] = dt_mat @ yn
+                np.dot(dt_mat, yn, gy)
                 for i in range(m):
                     rt[m + r, i] = rhs[r, j, i] + a[j + 1, i] * yn[i] + b[j + 1, i] * gy[i]
             else:
