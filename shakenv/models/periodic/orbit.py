@@ -290,8 +290,7 @@ class _Solver:
         errs by the chord's contraction q (<= CHORD_RATE, typically 0.04-0.1), each
         refinement multiplies that by q again. O(N M²) when a factorisation is kept, one
         elimination otherwise."""
-        rhs = np.zeros((1, self.n, self.m))
-        rhs[0, 0] = -(self.a[0] * self.cos_tau + self.b[0] * self.dcos)
+        rhs = _amp_column(self)[None]
         y = np.empty_like(rhs)
         x = np.empty_like(rhs)
         fresh = not self.factored
@@ -541,12 +540,24 @@ class _Solution:
 HOLD_TOLERANCE = 1e-9
 
 
+#: the strains' weight in the truncation estimate: F ~ (1 + e)^{3/2}
+STRAIN_WEIGHT = 1.5
+
+
+def _tail_signals(s: _Solver) -> tuple[np.ndarray, np.ndarray]:
+    """The signals whose spectra judge the truncation, at the solver's current state: the
+    top force over its static value (M,) and every contact's strain (N, M)."""
+    top_force = (s.load[-1] + s.force[-1]) / s.load[-1]
+    return (np.ascontiguousarray(top_force),
+            np.ascontiguousarray(s.delta / s.xi[:, None]))
+
+
 def _measure(sol: _Solution) -> dict:
     """Margins, response, validity and truncation error of a converged solution."""
     s = sol.solver
     s.state(sol.w, sol.amp)
-    top_force = (s.load[-1] + s.force[-1]) / s.load[-1]
-    f_min, tau_min = PK.interpolant_min(np.ascontiguousarray(top_force))
+    top_force, strain = _tail_signals(s)
+    f_min, tau_min = PK.interpolant_min(top_force)
     overlap_top = 1.0 + s.delta[-1] / s.xi[-1]
     g_min, _ = PK.interpolant_min(np.ascontiguousarray(overlap_top))
     rel = (s.load[:, None] + s.force) / s.load[:, None]
@@ -556,8 +567,7 @@ def _measure(sol: _Solution) -> dict:
     mins[-1] = min(mins[-1], f_min)
     lower = float(np.min(mins[:-1])) if mins.size > 1 else math.inf
     # the margins' error: the top force's tail, or 1.5 x a strain's ((1+e)^{3/2})
-    est, rho, top = PK.worst_tail(np.ascontiguousarray(top_force),
-                                  np.ascontiguousarray(s.delta / s.xi[:, None]), 1.5)
+    est, rho, top = PK.worst_tail(top_force, strain, STRAIN_WEIGHT)
     worst = _Tail(float(est), float(rho), float(top), (s.m - 1) // 2)
     c1 = PK.trig_coefficients(np.ascontiguousarray(sol.w[-1]))[1]
     return {"margin_force": float(f_min), "margin_geometric": float(g_min),
@@ -568,14 +578,10 @@ def _measure(sol: _Solution) -> dict:
 
 
 def _needed_harmonics(sol: _Solution, target: float) -> int:
-    """H at which the solution's own spectrum (top force, strains x 1.5, as in
-    ``_measure``) leaves a tail below target (``PK.needed_harmonics``)."""
-    s = sol.solver
-    s.state(sol.w, sol.amp)
-    top_force = (s.load[-1] + s.force[-1]) / s.load[-1]
-    return int(PK.needed_harmonics(np.ascontiguousarray(top_force),
-                                   np.ascontiguousarray(s.delta / s.xi[:, None]), 1.5,
-                                   target))
+    """H at which the solution's own spectrum (``_tail_signals``, as in ``_measure``)
+    leaves a tail below target (``PK.needed_harmonics``)."""
+    sol.solver.state(sol.w, sol.amp)
+    return int(PK.needed_harmonics(*_tail_signals(sol.solver), STRAIN_WEIGHT, target))
 
 
 def _resample(w: np.ndarray, m_new: int) -> np.ndarray:
@@ -1122,12 +1128,8 @@ class _OnsetSearch:
         s = self.s
         s.state(w, amp)
         _, tau = s.top_min()
-        x2 = s.sensitivity(refine=1)  # error <= q² of the chord's contraction q <= 0.1
-        u = s._top_gradient(tau)
-        if s.n >= 2:
-            self.slope = -float(u @ (x2[-2] - x2[-1]))
-        else:
-            self.slope = float(u @ s.cos_tau) + float(u @ x2[0])
+        # dw/dA0 = -J^{-1} dR/dA0, refined once: error <= q² of the chord's contraction
+        self.slope = s.margin_slope(tau, -s.sensitivity(refine=1))
 
     def _bordered_step(self, f: float, tau: float, amp: float, fresh: bool):
         """One step of the bordered system at the current state: (dw, dA0, size) or None.
