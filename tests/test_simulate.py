@@ -30,7 +30,7 @@ from shakenv import (
     stability_limits,
 )
 from shakenv.models.timedomain import kernels as K
-from shakenv.models.timedomain.simulate import plan_simulation
+from shakenv.models.timedomain.simulate import MAX_RETRIES, passing_energy, plan_simulation
 
 try:  # tests/ as a package (tests/__init__.py) or as a plain rootdir-inserted folder
     from tests import reference as ref
@@ -852,6 +852,49 @@ def test_determinism():
         _same_result(a, b)
 
 
+# The scene hypothesis found (test_fuzz_paper_like_invariants): undamped, shaken into
+# flight at a low frequency, its impacts speed up as the table pumps energy in; the
+# planned step is too coarse for them, and a retry at half the step needs more
+# bead-steps than 5e7 (its transient waits 4 periods of 3 s).
+_BLOCKED = (Column.paper(80).replace(beta=1.5e-140), Drive.from_froude(1.0, 2.05))
+
+
+def test_retry_blocked_by_budget():
+    """An unstable auto run whose retry the budget forbids says so and what it needs."""
+    col, drive = _BLOCKED
+    with pytest.warns(RuntimeWarning, match="needs max_bead_steps >= "):
+        res = simulate(col, drive, periods=2, max_bead_steps=5e7)
+    assert not res.stable and res.retries == 0
+    assert "a bead passed its neighbour; not retried at half the step" in res.status
+
+
+def test_passing_beyond_hertz():
+    """A bouncing bead pumped past what a Hertz contact can stop (hypothesis' draw: N = 1,
+    beta = 0.125, Gamma = 3.16 at 3.16 rad/s): the bead still passes the table at dt / 16
+    with its contact resolved, and the status says the energy exceeds the passing
+    energy."""
+    col = Column.paper(1).replace(beta=0.125)
+    drive = Drive.from_froude(10**0.5, 10**0.5)
+    with pytest.warns(RuntimeWarning, match="may outgrow the Hertz model"):
+        res = simulate(col, drive, periods=2)
+    assert not res.stable and res.retries == MAX_RETRIES
+    assert res.max_energy >= passing_energy(col)
+    # the oracle for the threshold: (2/5) c (2r)^{5/2} with c = g / Xi^{3/2} for one bead
+    xi = col.static_compressions[0]
+    assert passing_energy(col) == pytest.approx(0.4 * col.gravity / xi**1.5 * 0.6**2.5,
+                                                rel=1e-12)
+
+
+@pytest.mark.slow
+def test_retry_within_budget_is_stable():
+    """The same scene with the budget for its retries: stable at a quarter of the step,
+    no bead passed its neighbour (measured: 2 retries, 7.6 s)."""
+    col, drive = _BLOCKED
+    res = simulate(col, drive, periods=2, max_bead_steps=1e9)
+    assert res.stable and res.retries >= 1, res.status
+    assert res.max_overlap_fraction < 1.0 and res.min_contact_force >= 0.0
+
+
 # ================================================================ slow: longer oracles
 @pytest.mark.slow
 @pytest.mark.parametrize("method", ["verlet", "imex"])
@@ -876,13 +919,34 @@ def test_reference_flying_radau_long(method):
 @given(n_beads=st.integers(1, 300), gamma=_log_uniform(0.05, 6.0),
        omega=_log_uniform(2.0, 800.0), beta=st.floats(0.0, 1500.0))
 def test_fuzz_paper_like_invariants(n_beads, gamma, omega, beta):
-    """Physical scenes: always stable, no pulling, no passing, bounded energy."""
+    """Physical scenes: always stable (after the auto retries), no pulling, no passing,
+    bounded energy."""
     col = Column.paper(n_beads).replace(beta=beta)
     drive = Drive.from_froude(gamma, omega)
-    try:
-        res = simulate(col, drive, periods=2, max_bead_steps=5e7)
-    except ValueError as exc:
-        assert "max_bead_steps" in str(exc)
+
+    def run(budget):
+        try:
+            return simulate(col, drive, periods=2, max_bead_steps=budget)
+        except ValueError as exc:
+            assert "max_bead_steps" in str(exc)
+            return None
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = run(5e7)
+    if res is not None and not res.stable and "needs max_bead_steps" in res.status:
+        # the budget stopped the retry at half the step (test_retry_blocked_by_budget):
+        # given the budget, the retries must then make the scene stable
+        res = run(1e9)
+    if res is None:
+        return
+    if not res.stable and "may outgrow the Hertz model" in res.status:
+        # a bead passed its neighbour with the step refined MAX_RETRIES times and energy
+        # enough in the column to drive a contact through (test_passing_beyond_hertz):
+        # the Hertz model's own limit, reported as such; the step refinement must have
+        # been exhausted for this to count
+        assert res.retries == MAX_RETRIES, res.status
+        assert res.max_energy >= passing_energy(col)
         return
     assert res.stable, res.status
     assert res.min_contact_force >= 0.0 and res.max_overlap_fraction < 1.0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -21,7 +21,8 @@ from shakenv.models.linear import eigenfrequencies, linear_response, slowest_dec
 from shakenv.models.timedomain import kernels as K
 
 __all__ = ["SimResult", "simulate", "simulate_batch", "plan_simulation", "SimPlan",
-           "stability_limits", "check_options", "METHODS", "CRITERIA", "STARTS", "OPTIONS"]
+           "stability_limits", "passing_energy", "check_options", "METHODS", "CRITERIA",
+           "STARTS", "OPTIONS"]
 
 METHODS = ("auto", "verlet", "imex")
 CRITERIA = ("geometric", "force")
@@ -676,16 +677,44 @@ def _halve(plan: SimPlan) -> SimPlan:
                       "rec_every": plan.rec_every * 2 if plan.rec_every else 0})
 
 
+def passing_energy(column: Column) -> float:
+    """Energy per unit bead mass (m²/s²) a Hertz contact stores when its overlap reaches
+    the bead diameter 2r: (2/5) c (2r)^{5/2}, c = S_k / Xi_k^{3/2} (the same for every
+    contact). A column whose excess energy exceeds it can drive a contact through within
+    the model itself (a necessary condition, not a sufficient one: the energy is shared
+    by the beads)."""
+    c = column.static_loads[0] / column.static_compressions[0] ** 1.5
+    return 0.4 * c * (2.0 * column.radius) ** 2.5
+
+
 def _finish(plan: SimPlan, res: SimResult, rerun) -> SimResult:
     """Retry unstable auto runs at half the step; warn on unstable user-dt runs."""
     retries = 0
     while not res.stable and not plan.user_dt and retries < MAX_RETRIES:
         finer = _halve(plan)
-        if finer.min_steps * plan.column.n_beads > plan.max_bead_steps:
-            break  # the retries respect the budget too
+        need = finer.min_steps * plan.column.n_beads
+        if need > plan.max_bead_steps:
+            # the retries respect the budget too: say so, and what the retry needs (an
+            # undamped column shaken into flight, N = 80, Gamma = 1 at 2 rad/s, needs
+            # dt / 4: its impacts speed up as the table pumps energy in)
+            res = replace(res, status=(
+                f"{res.status}; not retried at half the step (dt = {finer.dt:.3g} s): "
+                f"that needs max_bead_steps >= {need:.3g} (given "
+                f"{plan.max_bead_steps:.3g})"))
+            break
         retries += 1
         plan = finer
         res = rerun(plan, retries)
+    e_pass = passing_energy(plan.column)
+    if (not res.stable and res.status.startswith(_STATUS_TEXT[K.STATUS_PASSED])
+            and res.max_energy >= e_pass):
+        # measured: one bead, beta = 0.125, Gamma = 3.16 at 3.16 rad/s: the bouncing bead
+        # gains energy to 11,400 m²/s² (~150 m/s) and passes the table at every step
+        # down to dt / 16, its contact resolved (h w / 2 = 0.035)
+        res = replace(res, status=(
+            f"{res.status} (the column's excess energy reached {res.max_energy:.3g} m²/s², "
+            f"above the {e_pass:.3g} m²/s² a contact stores at full overlap: the impacts "
+            "may outgrow the Hertz model itself)"))
     if not res.stable:
         warnings.warn(f"simulation unstable: {res.status} (dt = {res.dt:.3g} s, method "
                       f"{res.method}); its numbers are not to be trusted", RuntimeWarning,
