@@ -321,9 +321,19 @@ class _Solver:
     def margin_slope(self, tau: float, dw_da: np.ndarray) -> float:
         """d(min_t f_top)/dA0 along the orbit family (envelope theorem), m/s² per m."""
         u = self._top_gradient(tau)
+        return self.table_term(u) + self.top_projection(u, dw_da)
+
+    def top_projection(self, u: np.ndarray, x: np.ndarray) -> float:
+        """u . d delta_top for a bead perturbation x (N, M): the top contact's strain
+        change (bead N-1 less bead N; with one bead, the table's side is fixed)."""
         if self.n >= 2:
-            return float(u @ (dw_da[-2] - dw_da[-1]))
-        return float(u @ (self.cos_tau - dw_da[0]))
+            return float(u @ (x[-2] - x[-1]))
+        return float(-u @ x[0])
+
+    def table_term(self, u: np.ndarray) -> float:
+        """u . d delta_top per unit table amplitude: cos(tau) where the table is the top
+        contact's lower side (one bead), else 0."""
+        return float(u @ self.cos_tau) if self.n == 1 else 0.0
 
     def _top_gradient(self, tau: float) -> np.ndarray:
         """u with d f_top(tau) = u . d delta_top (u = G_top^T l(tau))."""
@@ -1142,15 +1152,9 @@ class _OnsetSearch:
         s.solve2(fresh=fresh)
         x1, x2 = s.sol[0], s.sol[1]
         u = s._top_gradient(tau)
-        if s.n >= 2:
-            gx1 = float(u @ (x1[-2] - x1[-1]))
-            gx2 = float(u @ (x2[-2] - x2[-1]))
-            m_a = 0.0
-        else:  # the table is the top contact's lower side
-            gx1 = float(-u @ x1[0])
-            gx2 = float(-u @ x2[0])
-            m_a = float(u @ s.cos_tau)
-        denom = m_a - gx2
+        gx1 = s.top_projection(u, x1)
+        gx2 = s.top_projection(u, x2)
+        denom = s.table_term(u) - gx2
         if denom == 0.0 or not math.isfinite(denom):
             return None
         d_amp = (gx1 - f) / denom
@@ -1645,13 +1649,8 @@ def onset_sensitivities(onset: OnsetOrbit) -> tuple[np.ndarray, np.ndarray]:
     sol = np.empty((3, n, m))
     s.solve_rhs(rhs, y_store, sol)
     u = s._top_gradient(tau)  # d f_top(tau) = u . d delta_top; also fills s.weights
-    if n >= 2:
-        g = [float(u @ (sol[r][-2] - sol[r][-1])) for r in range(3)]
-        m_a = 0.0
-    else:  # the table is the top contact's lower side
-        g = [float(-u @ sol[r][0]) for r in range(3)]
-        m_a = float(u @ s.cos_tau)
-    denom = m_a - g[0]  # d(min f_top)/dA0 along the bordered system
+    g = [s.top_projection(u, sol[r]) for r in range(3)]
+    denom = s.table_term(u) - g[0]  # d(min f_top)/dA0 along the bordered system
     dlog = np.empty(2)
     dw = np.empty((2, n, m))
     for r in range(2):
