@@ -254,6 +254,73 @@ def test_tiny_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path, capsys):
     assert (tmp_path / "eval" / "leaderboard.md").is_file()
 
 
+@needs_sb3
+def test_prior_observation_appends_each_episodes_theory_minimum():
+    """``PriorObservation`` on the batched env: entries 15-16 are the theory's minimum
+    (oracle: ``response_minimum`` mapped by the env's action map, computed here), of the
+    column each sub-env plays, the ended episode's in ``terminal_observation``."""
+    from agents.sb3.prior import PriorObservation
+    from analysis.theory import response_minimum
+    from shakenv.env.vector import make_sb3_vec_env
+
+    kw = {"model": "linear", "budget": 3, "column_distribution": True}
+    base = make_sb3_vec_env(2, **kw)
+    venv = PriorObservation(base, "theory")
+    assert venv.observation_space.shape == (base.observation_space.shape[0] + 2,)
+    space = DriveSpace.of(base.envs[0])
+
+    def expected(col):
+        m = response_minimum(col)
+        return space.action(m.value, m.omega).astype(np.float32)
+
+    venv.seed(5)
+    obs = venv.reset()
+    cols = [e.active_column for e in base.envs]
+    assert cols[0] != cols[1]
+    for i in range(2):
+        np.testing.assert_array_equal(obs[i, -2:], expected(cols[i]))
+        assert venv.observation_space.contains(obs[i])
+    for step in range(3):  # the budget: the third step ends both episodes
+        obs, _, dones, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        assert dones.all() == (step == 2)
+    new = [e.active_column for e in base.envs]
+    assert new != cols
+    for i in range(2):
+        np.testing.assert_array_equal(infos[i]["terminal_observation"][-2:],
+                                      expected(cols[i]))
+        np.testing.assert_array_equal(obs[i, -2:], expected(new[i]))
+    with pytest.raises(ValueError, match="prior must be None or one of"):
+        PriorObservation(base, "oracle")
+
+
+@needs_sb3
+def test_tiny_ppo_with_prior_trains_and_plays_with_it(tmp_path):
+    """A policy trained with ``--prior theory`` records it, resumes with it, refuses
+    another, and as an agent sees the same 17 entries it was trained on."""
+    from agents.sb3.training import train
+    from agents.sb3_agents import SB3Agent
+
+    hp = tmp_path / "ppo.yml"
+    hp.write_text(TINY_PPO)
+    out = tmp_path / "ppo"
+    common = {"out_dir": out, "env_kwargs": dict(TINY_ENV), "hyperparams": hp,
+              "eval_freq": 128, "eval_columns": 1, "checkpoint_freq": 128,
+              "progress": False, "seed": 2}
+    train("ppo", timesteps=128, prior="theory", **common)
+    cfg = json.loads((out / "train_config.json").read_text())
+    assert cfg["prior"] == "theory"
+    with pytest.raises(ValueError, match="trained with prior 'theory', not 'other'"):
+        train("ppo", timesteps=256, resume=True, prior="other", **common)
+    res = train("ppo", timesteps=256, resume=True, **common)  # keeps its prior
+    assert res.config["prior"] == "theory" and res.num_timesteps == 256
+    agent = SB3Agent(out)
+    assert agent.prior == "theory"
+    assert agent.model.observation_space.shape == (17,)
+    env = BeadColumnEnv(**{**TINY_ENV, "omega_range": (60.0, 300.0)})
+    rec = agent.run(env, seed=0, column=PAPER)
+    assert rec.n_trials == 8
+
+
 def test_evaluate_command_tiny(tmp_path, capsys):
     """``shakenv evaluate``: scripted, the paper's column, one episode, budget 6, model
     auto (near the threshold the simulator answers)."""

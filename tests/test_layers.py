@@ -71,15 +71,16 @@ def test_importing_shakenv_loads_no_upper_layer_and_no_env_module():
 
 def test_agents_outside_the_sb3_package_import_no_rl_library():
     # issue 15: the SB3 code lives in agents/sb3/ (hyperparams, callbacks, training,
-    # policy); evaluation, scoring, baselines and the env kwargs they share do not need it
+    # policy, prior's VecEnv wrapper); evaluation, scoring, baselines, the priors and the
+    # env kwargs they share do not need it
     code = ("import sys, agents.env_kwargs, agents.evaluate, agents.score, "
-            "agents.baselines; print(sorted(m for m in ('stable_baselines3', 'torch', "
-            "'sb3_contrib') if m in sys.modules))")
+            "agents.baselines, agents.prior; print(sorted(m for m in "
+            "('stable_baselines3', 'torch', 'sb3_contrib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT).stdout.strip()
     assert out == "[]", out
     assert sorted(p.stem for p in (ROOT / "agents" / "sb3").glob("*.py")) == [
-        "__init__", "callbacks", "hyperparams", "policy", "training"]
+        "__init__", "callbacks", "hyperparams", "policy", "prior", "training"]
 
 
 def test_old_sb3_module_reexports_the_same_objects():

@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 from agents.env_kwargs import HeldOutColumns, validation_columns
 from agents.sb3.hyperparams import HyperParams
+from agents.sb3.prior import with_prior
 from shakenv.column import Column
 from shakenv.env import BeadColumnEnv
 
@@ -62,7 +63,7 @@ class StopAfter(BaseCallback):
 
 def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str, Any],
                    eval_freq: int, eval_columns: int, checkpoint_freq: int, norm_kwargs,
-                   max_seconds: float | None = None):
+                   max_seconds: float | None = None, prior: str | None = None):
     """(CallbackList, validation columns, the StopAfter or None) of one training run."""
     callbacks = []
     stopper = None
@@ -84,7 +85,7 @@ def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str
 
         # wrapped like the training env (VecNormalize over VecMonitor), as
         # sync_envs_normalization walks both wrapper stacks in step
-        eval_env = VecMonitor(DummyVecEnv([make_eval_env]))
+        eval_env = VecMonitor(with_prior(DummyVecEnv([make_eval_env]), prior))
         if norm_kwargs is not None:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
                                     **{k: v for k, v in norm_kwargs.items()

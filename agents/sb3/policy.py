@@ -10,6 +10,7 @@ import numpy as np
 
 from agents.baselines import Agent, DriveSpace, Policy
 from agents.env_kwargs import build_env_kwargs
+from agents.prior import check_prior, prior_features
 from agents.sb3.callbacks import VECNORM_NAME
 from agents.sb3.hyperparams import ALGOS, _algo_class
 from agents.sb3.training import CONFIG_NAME, MODEL_NAME
@@ -56,7 +57,9 @@ class SB3Agent(Agent):
 
     ``run`` checks that the env matches the training env where it matters to the policy
     (gamma_range, omega_range, budget, and the ColumnDistribution ranges that scale the
-    column descriptors) and raises ValueError otherwise.
+    column descriptors) and raises ValueError otherwise. A policy trained with a prior
+    (``train_config.json``'s "prior", ``agents.prior``) gets it appended to each
+    observation, computed from the episode's column, as in training.
     """
 
     def __init__(self, path: str | Path, *, deterministic: bool = True,
@@ -84,10 +87,13 @@ class SB3Agent(Agent):
         self.name = name or algo
         self.train_env_kwargs = build_env_kwargs(config.get("env_kwargs", {}),
                                                  defaults=not config)
+        self.prior = check_prior(config.get("prior"))
         self._vecnorm = None
         if vn_path is not None:
+            from agents.sb3.prior import with_prior
+
             kw = dict(self.train_env_kwargs)
-            dummy = DummyVecEnv([lambda: BeadColumnEnv(**kw)])
+            dummy = with_prior(DummyVecEnv([lambda: BeadColumnEnv(**kw)]), self.prior)
             self._vecnorm = VecNormalize.load(str(vn_path), dummy)
             self._vecnorm.training = False
             self._vecnorm.norm_reward = False
@@ -124,7 +130,10 @@ class SB3Agent(Agent):
     def _policy(self, column: Column, space: DriveSpace, rng: np.random.Generator,
                 obs: np.ndarray) -> Policy:
         state, start = None, np.ones((1,), dtype=bool)  # the LSTM's memory (RecurrentPPO)
+        extra = (prior_features(self.prior, column, space) if self.prior is not None
+                 else np.zeros(0, dtype=np.float32))
         while True:
+            obs = np.concatenate([np.asarray(obs, dtype=np.float32), extra])
             action, state = self.model.predict(self.normalize(obs), state=state,
                                                episode_start=start,
                                                deterministic=self.deterministic)

@@ -80,7 +80,8 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
           hyperparams: str | Path | HyperParams | None = None, eval_freq: int = 2000,
           eval_columns: int = 4, checkpoint_freq: int = 5000, progress: bool = True,
           torch_threads: int | None = 1, max_minutes: float | None = None,
-          learning_rate: float | None = None, verbose: int = 0) -> TrainResult:
+          learning_rate: float | None = None, prior: str | None = None,
+          verbose: int = 0) -> TrainResult:
     """Train (or resume) a stable-baselines3 agent on ``shakenv/BeadColumn-v0``.
 
     Parameters
@@ -122,10 +123,17 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         A constant learning rate over the hyperparameters' (on a resumed model over its
         saved schedule: e.g. a smaller one to fine-tune on another env); recorded in the
         run's entry of ``train_config.json``.
+    prior : str, optional
+        A name of ``agents.prior.PRIORS`` (e.g. "theory"): its entries are appended to
+        every observation (``PriorObservation``), in training and in the evaluation
+        callback; recorded in ``train_config.json`` so that ``SB3Agent`` appends the same.
+        A resumed run keeps the prior it was trained with.
     """
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from agents.prior import check_prior
+    from agents.sb3.prior import with_prior
     from shakenv.env.vector import make_sb3_vec_env
 
     t_start = time.perf_counter()
@@ -154,10 +162,15 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         if previous.get("algo") != hp.algo:
             raise ValueError(f"--resume: {out} holds a {previous.get('algo')!r} model, "
                              f"not {hp.algo!r}")
+        if prior is not None and prior != previous.get("prior"):
+            raise ValueError(f"--resume: {out} was trained with prior "
+                             f"{previous.get('prior')!r}, not {prior!r}")
+        prior = previous.get("prior")
+    prior = check_prior(prior)
     out.mkdir(parents=True, exist_ok=True)
     done_before = latest[0] if latest is not None else 0
 
-    venv = VecMonitor(make_sb3_vec_env(n_envs, **env_kw))
+    venv = VecMonitor(with_prior(make_sb3_vec_env(n_envs, **env_kw), prior))
     venv.seed(seed + done_before)  # a resumed run continues on fresh training columns
     norm = hp.normalize
     if latest is not None and latest[2] is not None:
@@ -188,7 +201,7 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         raise ValueError(f"max_minutes must be > 0, got {max_minutes!r}")
     callback, columns, stopper = make_callbacks(
         out, hp, n_envs, env_kw, eval_freq, eval_columns, checkpoint_freq, norm,
-        max_seconds=None if max_minutes is None else 60.0 * max_minutes)
+        max_seconds=None if max_minutes is None else 60.0 * max_minutes, prior=prior)
     remaining = total - model.num_timesteps
     t0 = time.perf_counter()
     if remaining > 0:
@@ -220,7 +233,8 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     config = {
         "algo": hp.algo, "env_id": ENV_ID, "num_timesteps": int(model.num_timesteps),
         "target_timesteps": total, "seed": seed, "n_envs": n_envs,
-        "env_kwargs": jsonable_env_kwargs(env_kw), "hyperparams": hp.describe(),
+        "env_kwargs": jsonable_env_kwargs(env_kw), "prior": prior,
+        "hyperparams": hp.describe(),
         "validation_columns": [asdict(c) for c in columns],
         "validation_column_seed": VALIDATION_COLUMN_SEED if columns else None,
         "eval_freq": eval_freq, "checkpoint_freq": checkpoint_freq,

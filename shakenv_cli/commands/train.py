@@ -48,6 +48,12 @@ def register(sub) -> None:
     p.add_argument("--learning-rate", type=float, default=None,
                    help="constant learning rate over the YAML's (and over a resumed "
                    "model's own, e.g. a smaller one to fine-tune on another env)")
+    from agents.prior import PRIOR_NAMES
+
+    p.add_argument("--prior", choices=list(PRIOR_NAMES), default=None,
+                   help="append a prior to the observation (agents.prior; theory: the "
+                   "continuum theory's minimum drive as an action); a resumed run keeps "
+                   "its own")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=count(0, 2), default=0, help="stable-baselines3 verbosity")
 
@@ -61,7 +67,8 @@ def register(sub) -> None:
                     hyperparams=args.hyperparams, eval_freq=args.eval_freq,
                     eval_columns=args.eval_columns, checkpoint_freq=args.checkpoint_freq,
                     progress=not args.no_progress, max_minutes=args.max_minutes,
-                    learning_rate=args.learning_rate, verbose=args.verbose)
+                    learning_rate=args.learning_rate, prior=args.prior,
+                    verbose=args.verbose)
         print(f"{args.algo}: {res.num_timesteps} timesteps in {res.out_dir} "
               f"({res.wall_time:.1f} s this run, {res.steps_per_second:.1f} env steps/s)"
               + (f"; resumed from {res.resumed_from}" if res.resumed_from else ""))
