@@ -16,6 +16,13 @@ env's layer, and a prior is the agent's input, not the physics.
   ~15 % higher in Gamma on the held-out columns: the contacts soften as the top force
   nears zero), so the agent still has to search.
 
+**Residual actions** (``residual=s``, optional): the policy's action b in [-1, 1]² is then
+read as an offset from the prior, a = clip(prior + s b, -1, 1) in the env's action
+coordinates (a residual policy: exploration starts around the theory's point, and the
+policy's output resolution is s times finer there). It needs a prior with one entry per
+action (as "theory" has). With s = 0.25 the policy reaches a factor e^(±0.25 ln(Gmax/Gmin)/2)
+~ 2.5 in Gamma and ~ 1.5 in w0 either side of the prior on the default box.
+
 A column whose minimum the theory cannot resolve (``ValueError``: beta so large that
 1 - min R^{-1} is at the rounding level) gets the textbook point, Gamma* = 1 at the first
 resonance.
@@ -30,7 +37,8 @@ import numpy as np
 from agents.baselines import DriveSpace
 from shakenv.column import Column
 
-__all__ = ["PRIORS", "PRIOR_NAMES", "check_prior", "prior_features", "theory_prior"]
+__all__ = ["PRIORS", "PRIOR_NAMES", "check_prior", "check_residual", "prior_features",
+           "residual_action", "theory_prior"]
 
 
 def theory_prior(column: Column, space: DriveSpace) -> np.ndarray:
@@ -68,3 +76,23 @@ def prior_features(name: str, column: Column, space: DriveSpace) -> np.ndarray:
     if out.shape != (len(names),):  # pragma: no cover - a wrong table entry
         raise AssertionError(f"prior {name!r} gave shape {out.shape}, not ({len(names)},)")
     return out
+
+
+def check_residual(prior: str | None, residual: float | None) -> float | None:
+    """The residual scale, checked: None, or 0 < s <= 2 with a prior of one entry per
+    action."""
+    if residual is None:
+        return None
+    s = float(residual)
+    if not (0.0 < s <= 2.0):
+        raise ValueError(f"residual must be in (0, 2] (action units), got {residual!r}")
+    if prior is None or len(PRIORS[check_prior(prior)][1]) != 2:
+        raise ValueError(f"residual actions need a prior with one entry per action "
+                         f"(e.g. 'theory'), got prior={prior!r}")
+    return s
+
+
+def residual_action(features: np.ndarray, action: np.ndarray, residual: float) -> np.ndarray:
+    """The env's action of a residual policy's action: clip(prior + s b, -1, 1)."""
+    b = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    return np.clip(np.asarray(features, dtype=np.float64) + residual * b, -1.0, 1.0)

@@ -294,9 +294,45 @@ def test_prior_observation_appends_each_episodes_theory_minimum():
 
 
 @needs_sb3
+def test_residual_actions_are_offsets_from_the_prior():
+    """``residual=s``: a zero action plays the theory's minimum drive itself (oracle:
+    ``response_minimum``; float32 actions, so rtol 1e-5 in Gamma and w0), an action b
+    plays clip(prior + s b); bad scales and a residual without a prior are refused."""
+    from agents.prior import residual_action
+    from agents.sb3.prior import PriorObservation, with_prior
+    from analysis.theory import response_minimum
+    from shakenv.env.vector import make_sb3_vec_env
+
+    base = make_sb3_vec_env(2, model="linear", budget=4, column_distribution=True)
+    venv = PriorObservation(base, "theory", residual=0.25)
+    venv.seed(7)
+    obs = venv.reset()
+    cols = [e.active_column for e in base.envs]
+    _, _, _, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+    for col, info in zip(cols, infos, strict=True):
+        m = response_minimum(col)
+        assert info["gamma"] == pytest.approx(m.value, rel=1e-5)
+        assert info["omega"] == pytest.approx(m.omega, rel=1e-5)
+    b = np.array([[1.0, -1.0], [-0.5, 0.5]], dtype=np.float32)
+    _, _, _, infos = venv.step(b)
+    space = DriveSpace.of(base.envs[0])
+    for i, info in enumerate(infos):
+        want = residual_action(obs[i, -2:], b[i], 0.25)
+        np.testing.assert_allclose(space.action(info["gamma"], info["omega"]), want,
+                                   atol=1e-6)
+    assert residual_action(np.array([0.9, -0.9]), np.array([1.0, -1.0]), 0.25).tolist() \
+        == [1.0, -1.0]  # clipped into the box
+    with pytest.raises(ValueError, match="residual must be in"):
+        PriorObservation(base, "theory", residual=0.0)
+    with pytest.raises(ValueError, match="need a prior"):
+        with_prior(base, None, residual=0.25)
+
+
+@needs_sb3
 def test_tiny_ppo_with_prior_trains_and_plays_with_it(tmp_path):
     """A policy trained with ``--prior theory`` records it, resumes with it, refuses
     another, and as an agent sees the same 17 entries it was trained on."""
+    from agents.prior import prior_features
     from agents.sb3.training import train
     from agents.sb3_agents import SB3Agent
 
@@ -306,19 +342,25 @@ def test_tiny_ppo_with_prior_trains_and_plays_with_it(tmp_path):
     common = {"out_dir": out, "env_kwargs": dict(TINY_ENV), "hyperparams": hp,
               "eval_freq": 128, "eval_columns": 1, "checkpoint_freq": 128,
               "progress": False, "seed": 2}
-    train("ppo", timesteps=128, prior="theory", **common)
+    train("ppo", timesteps=128, prior="theory", residual=0.25, **common)
     cfg = json.loads((out / "train_config.json").read_text())
-    assert cfg["prior"] == "theory"
+    assert cfg["prior"] == "theory" and cfg["residual"] == 0.25
     with pytest.raises(ValueError, match="trained with prior 'theory', not 'other'"):
         train("ppo", timesteps=256, resume=True, prior="other", **common)
     res = train("ppo", timesteps=256, resume=True, **common)  # keeps its prior
-    assert res.config["prior"] == "theory" and res.num_timesteps == 256
+    assert res.config["prior"] == "theory" and res.config["residual"] == 0.25
+    assert res.num_timesteps == 256
     agent = SB3Agent(out)
-    assert agent.prior == "theory"
+    assert agent.prior == "theory" and agent.residual == 0.25
     assert agent.model.observation_space.shape == (17,)
     env = BeadColumnEnv(**{**TINY_ENV, "omega_range": (60.0, 300.0)})
     rec = agent.run(env, seed=0, column=PAPER)
     assert rec.n_trials == 8
+    # every trial lies within the residual's reach of the prior (the policy acts around it)
+    space = DriveSpace.of(env)
+    prior = prior_features("theory", PAPER, space)
+    for t in rec.trials:
+        assert np.all(np.abs(space.action(t.gamma, t.omega) - prior) <= 0.25 + 1e-6)
 
 
 def test_evaluate_command_tiny(tmp_path, capsys):

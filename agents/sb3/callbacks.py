@@ -63,7 +63,8 @@ class StopAfter(BaseCallback):
 
 def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str, Any],
                    eval_freq: int, eval_columns: int, checkpoint_freq: int, norm_kwargs,
-                   max_seconds: float | None = None, prior: str | None = None):
+                   max_seconds: float | None = None, prior: str | None = None,
+                   residual: float | None = None):
     """(CallbackList, validation columns, the StopAfter or None) of one training run."""
     callbacks = []
     stopper = None
@@ -85,7 +86,7 @@ def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str
 
         # wrapped like the training env (VecNormalize over VecMonitor), as
         # sync_envs_normalization walks both wrapper stacks in step
-        eval_env = VecMonitor(with_prior(DummyVecEnv([make_eval_env]), prior))
+        eval_env = VecMonitor(with_prior(DummyVecEnv([make_eval_env]), prior, residual))
         if norm_kwargs is not None:
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
                                     **{k: v for k, v in norm_kwargs.items()

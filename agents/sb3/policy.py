@@ -10,7 +10,7 @@ import numpy as np
 
 from agents.baselines import Agent, DriveSpace, Policy
 from agents.env_kwargs import build_env_kwargs
-from agents.prior import check_prior, prior_features
+from agents.prior import check_prior, check_residual, prior_features, residual_action
 from agents.sb3.callbacks import VECNORM_NAME
 from agents.sb3.hyperparams import ALGOS, _algo_class
 from agents.sb3.training import CONFIG_NAME, MODEL_NAME
@@ -59,7 +59,8 @@ class SB3Agent(Agent):
     (gamma_range, omega_range, budget, and the ColumnDistribution ranges that scale the
     column descriptors) and raises ValueError otherwise. A policy trained with a prior
     (``train_config.json``'s "prior", ``agents.prior``) gets it appended to each
-    observation, computed from the episode's column, as in training.
+    observation, computed from the episode's column, as in training, and a residual
+    policy's actions are mapped around it (``agents.prior.residual_action``).
     """
 
     def __init__(self, path: str | Path, *, deterministic: bool = True,
@@ -88,12 +89,14 @@ class SB3Agent(Agent):
         self.train_env_kwargs = build_env_kwargs(config.get("env_kwargs", {}),
                                                  defaults=not config)
         self.prior = check_prior(config.get("prior"))
+        self.residual = check_residual(self.prior, config.get("residual"))
         self._vecnorm = None
         if vn_path is not None:
             from agents.sb3.prior import with_prior
 
             kw = dict(self.train_env_kwargs)
-            dummy = with_prior(DummyVecEnv([lambda: BeadColumnEnv(**kw)]), self.prior)
+            dummy = with_prior(DummyVecEnv([lambda: BeadColumnEnv(**kw)]), self.prior,
+                               self.residual)
             self._vecnorm = VecNormalize.load(str(vn_path), dummy)
             self._vecnorm.training = False
             self._vecnorm.norm_reward = False
@@ -138,5 +141,8 @@ class SB3Agent(Agent):
                                                episode_start=start,
                                                deterministic=self.deterministic)
             start = np.zeros((1,), dtype=bool)
-            res = yield np.asarray(action, dtype=np.float64)
+            action = np.asarray(action, dtype=np.float64)
+            if self.residual is not None:
+                action = residual_action(extra, action, self.residual)
+            res = yield action
             obs = res.obs

@@ -8,7 +8,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from agents.baselines import DriveSpace
-from agents.prior import PRIORS, check_prior, prior_features
+from agents.prior import PRIORS, check_prior, check_residual, prior_features, residual_action
 
 __all__ = ["PriorObservation", "with_prior"]
 
@@ -19,10 +19,13 @@ class PriorObservation(VecEnvWrapper):
     The prior of sub-env i is computed from its ``active_column`` at every reset (the
     automatic ones inside ``step`` included); ``infos[i]["terminal_observation"]`` gets
     the prior of the episode that ended, so the value bootstrap sees what the policy saw.
+    With ``residual=s`` the policy's actions are offsets from the prior
+    (``agents.prior.residual_action``), mapped here before the env sees them.
     """
 
-    def __init__(self, venv: VecEnv, name: str) -> None:
+    def __init__(self, venv: VecEnv, name: str, residual: float | None = None) -> None:
         self.name = check_prior(name)
+        self.residual = check_residual(name, residual)
         n = len(PRIORS[name][1])
         base = venv.observation_space
         space = spaces.Box(np.concatenate([base.low, -np.ones(n, np.float32)]),
@@ -44,6 +47,12 @@ class PriorObservation(VecEnvWrapper):
     def _join(self, obs: np.ndarray) -> np.ndarray:
         return np.concatenate([obs, self._features], axis=1).astype(np.float32)
 
+    def step_async(self, actions: np.ndarray) -> None:
+        if self.residual is not None:
+            actions = residual_action(self._features, actions, self.residual).astype(
+                np.float32)
+        self.venv.step_async(actions)
+
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
         self._update(list(range(self.num_envs)))
@@ -61,6 +70,10 @@ class PriorObservation(VecEnvWrapper):
         return self._join(obs), rewards, dones, infos
 
 
-def with_prior(venv: VecEnv, name: str | None) -> VecEnv:
-    """``venv`` wrapped in ``PriorObservation(venv, name)``, or as it is for None."""
-    return venv if check_prior(name) is None else PriorObservation(venv, name)
+def with_prior(venv: VecEnv, name: str | None, residual: float | None = None) -> VecEnv:
+    """``venv`` wrapped in ``PriorObservation(venv, name, residual)``, or as it is for
+    no prior."""
+    if check_prior(name) is None:
+        check_residual(name, residual)  # a residual without a prior is refused
+        return venv
+    return PriorObservation(venv, name, residual)

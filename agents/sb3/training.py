@@ -81,7 +81,7 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
           eval_columns: int = 4, checkpoint_freq: int = 5000, progress: bool = True,
           torch_threads: int | None = 1, max_minutes: float | None = None,
           learning_rate: float | None = None, prior: str | None = None,
-          verbose: int = 0) -> TrainResult:
+          residual: float | None = None, verbose: int = 0) -> TrainResult:
     """Train (or resume) a stable-baselines3 agent on ``shakenv/BeadColumn-v0``.
 
     Parameters
@@ -128,11 +128,14 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         every observation (``PriorObservation``), in training and in the evaluation
         callback; recorded in ``train_config.json`` so that ``SB3Agent`` appends the same.
         A resumed run keeps the prior it was trained with.
+    residual : float, optional
+        With a prior: the policy's actions are offsets from it, scaled by this
+        (``agents.prior.residual_action``); recorded and kept on resume like the prior.
     """
     import torch
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from agents.prior import check_prior
+    from agents.prior import check_prior, check_residual
     from agents.sb3.prior import with_prior
     from shakenv.env.vector import make_sb3_vec_env
 
@@ -165,12 +168,16 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         if prior is not None and prior != previous.get("prior"):
             raise ValueError(f"--resume: {out} was trained with prior "
                              f"{previous.get('prior')!r}, not {prior!r}")
-        prior = previous.get("prior")
+        if residual is not None and residual != previous.get("residual"):
+            raise ValueError(f"--resume: {out} was trained with residual "
+                             f"{previous.get('residual')!r}, not {residual!r}")
+        prior, residual = previous.get("prior"), previous.get("residual")
     prior = check_prior(prior)
+    residual = check_residual(prior, residual)
     out.mkdir(parents=True, exist_ok=True)
     done_before = latest[0] if latest is not None else 0
 
-    venv = VecMonitor(with_prior(make_sb3_vec_env(n_envs, **env_kw), prior))
+    venv = VecMonitor(with_prior(make_sb3_vec_env(n_envs, **env_kw), prior, residual))
     venv.seed(seed + done_before)  # a resumed run continues on fresh training columns
     norm = hp.normalize
     if latest is not None and latest[2] is not None:
@@ -201,7 +208,8 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         raise ValueError(f"max_minutes must be > 0, got {max_minutes!r}")
     callback, columns, stopper = make_callbacks(
         out, hp, n_envs, env_kw, eval_freq, eval_columns, checkpoint_freq, norm,
-        max_seconds=None if max_minutes is None else 60.0 * max_minutes, prior=prior)
+        max_seconds=None if max_minutes is None else 60.0 * max_minutes, prior=prior,
+        residual=residual)
     remaining = total - model.num_timesteps
     t0 = time.perf_counter()
     if remaining > 0:
@@ -233,7 +241,7 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     config = {
         "algo": hp.algo, "env_id": ENV_ID, "num_timesteps": int(model.num_timesteps),
         "target_timesteps": total, "seed": seed, "n_envs": n_envs,
-        "env_kwargs": jsonable_env_kwargs(env_kw), "prior": prior,
+        "env_kwargs": jsonable_env_kwargs(env_kw), "prior": prior, "residual": residual,
         "hyperparams": hp.describe(),
         "validation_columns": [asdict(c) for c in columns],
         "validation_column_seed": VALIDATION_COLUMN_SEED if columns else None,

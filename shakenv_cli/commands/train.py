@@ -54,6 +54,10 @@ def register(sub) -> None:
                    help="append a prior to the observation (agents.prior; theory: the "
                    "continuum theory's minimum drive as an action); a resumed run keeps "
                    "its own")
+    p.add_argument("--residual", type=float, default=None,
+                   help="with --prior: the policy's actions are offsets from the prior, "
+                   "scaled by this (action units, in (0, 2]; e.g. 0.25); a resumed run "
+                   "keeps its own")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=count(0, 2), default=0, help="stable-baselines3 verbosity")
 
@@ -67,7 +71,7 @@ def register(sub) -> None:
                     hyperparams=args.hyperparams, eval_freq=args.eval_freq,
                     eval_columns=args.eval_columns, checkpoint_freq=args.checkpoint_freq,
                     progress=not args.no_progress, max_minutes=args.max_minutes,
-                    learning_rate=args.learning_rate, prior=args.prior,
+                    learning_rate=args.learning_rate, prior=args.prior, residual=args.residual,
                     verbose=args.verbose)
         print(f"{args.algo}: {res.num_timesteps} timesteps in {res.out_dir} "
               f"({res.wall_time:.1f} s this run, {res.steps_per_second:.1f} env steps/s)"
