@@ -45,11 +45,13 @@ from agents.score import (
 from shakenv.column import Column, show
 from shakenv.env import BeadColumnEnv, ColumnDistribution
 
-__all__ = ["COLUMN_SETS", "Evaluation", "PRETRAINED_DIR", "TEST_COLUMN_SEED", "column_set",
-           "evaluate_agents", "held_out_columns", "load_agent", "plot_trials",
-           "write_outputs"]
+__all__ = ["COLUMN_SETS", "Evaluation", "PRETRAINED_DIR", "SEARCH_BASELINES",
+           "TEST_COLUMN_SEED", "column_set", "evaluate_agents", "held_out_columns",
+           "load_agent", "plot_trials", "write_outputs"]
 
 TEST_COLUMN_SEED = 20_000
+#: The baselines issue 12's "better than random, scan and BO on every column" names.
+SEARCH_BASELINES = ("random", "scan", "bayesopt")
 #: The policy shipped with the package (``--agent pretrained``; see its README.md).
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 COLUMN_SETS = ("paper", "randomized")
@@ -151,6 +153,20 @@ class Evaluation:
                 f"{rs.median:.3f} | [{rs.q25:.3f}, {rs.q75:.3f}] | {rt.mean:.3f} | "
                 f"{rt.median:.3f} | [{rt.q25:.3f}, {rt.q75:.3f}] | {mts} | "
                 f"{r['within_rate']:.0%} | {r['success_rate']:.0%} | {r['wall_time']:.2f} |")
+        agent_names = list(dict.fromkeys(r["agent"] for r in self.rows))
+        win_rows = []
+        for a in agent_names:
+            if a in SEARCH_BASELINES:
+                continue
+            for name in self.columns:
+                w = self.wins(a, name)
+                if w is not None:
+                    win_rows.append(f"| {a} | {name} | {w[0]} / {w[1]} |")
+        if win_rows:
+            lines += ["", "Columns where an agent's best / sim. min is strictly below that of "
+                      f"every one of {', '.join(SEARCH_BASELINES)} (mean over episodes):", "",
+                      "| agent | columns | beats all of them on |", "|---|---|---:|",
+                      *win_rows]
         lines += ["", "Columns (simulated minimum of Gamma_c over w0, force criterion, and "
                   "the theory's min R^-1):", "",
                   "| set | # | column | sim. min Gamma_c | at w0 (rad/s) | theory min R^-1 | "
@@ -162,6 +178,26 @@ class Evaluation:
                          f"{m.theory_gamma:.4g} | {m.theory_omega:.4g} | "
                          f"{m.gamma / m.theory_gamma:.3f} |")
         return "\n".join(lines)
+
+    def column_ratios(self, agent: str, set_name: str) -> dict[int, float]:
+        """Column index -> the agent's mean best / simulated minimum over its episodes."""
+        per: dict[int, list[float]] = {}
+        for j, _, sc in self.records.get((agent, set_name), []):
+            per.setdefault(j, []).append(sc.ratio_simulated)
+        return {j: float(np.mean(v)) for j, v in per.items()}
+
+    def wins(self, agent: str, set_name: str,
+             against: Sequence[str] = SEARCH_BASELINES) -> tuple[int, int] | None:
+        """(columns where ``agent``'s best / minimum is strictly below that of every agent
+        in ``against``, columns compared), or None if one of them was not evaluated on
+        the set. Mean over episodes per column; a tie (e.g. both at the floor) is no win."""
+        mine = self.column_ratios(agent, set_name)
+        others = [self.column_ratios(a, set_name) for a in against]
+        if not mine or any(not o for o in others):
+            return None
+        cols = sorted(set(mine).intersection(*others))
+        won = sum(1 for j in cols if all(mine[j] < o[j] for o in others))
+        return won, len(cols)
 
     def to_json(self) -> dict[str, Any]:
         def summ(x):

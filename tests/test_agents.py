@@ -384,6 +384,29 @@ def test_evaluate_command_tiny(tmp_path, capsys):
     assert list((tmp_path / "cache").glob("simulated_minimum_*.json"))
 
 
+def test_wins_count_columns_strictly_below_every_baseline():
+    """``Evaluation.wins``: per column the mean ratio over episodes, a win only when
+    strictly below each of random, scan and bayesopt (hand-built scores: the oracle is
+    the count by eye); the markdown lists it for non-baselines only."""
+    from agents.evaluate import Evaluation
+    from agents.score import EpisodeScore
+
+    def sc(r):
+        return EpisodeScore(best_gamma=r, success=True, ratio_simulated=r, ratio_theory=r,
+                            trials_to_within=None, n_trials=1)
+
+    ratios = {"mine": [[1.0, 1.2], [2.0], [1.5]],  # column means 1.1, 2.0, 1.5
+              "random": [[1.3], [1.9], [3.0]], "scan": [[1.2], [2.5], [1.5]],
+              "bayesopt": [[1.4], [2.2], [1.6]]}
+    records = {(a, "randomized"): [(j, None, sc(r)) for j, rs in enumerate(cols) for r in rs]
+               for a, cols in ratios.items()}
+    ev = Evaluation(rows=[], records=records, minima={}, columns={"randomized": []})
+    assert ev.column_ratios("mine", "randomized") == pytest.approx({0: 1.1, 1: 2.0, 2: 1.5})
+    # column 0 wins; 1 loses to random (1.9); 2 ties scan (1.5): no win
+    assert ev.wins("mine", "randomized") == (1, 3)
+    assert ev.wins("mine", "randomized", against=("random", "missing")) is None
+
+
 def test_evaluate_rejects_unknown_agent(tmp_path, capsys):
     from shakenv_cli.main import main
 

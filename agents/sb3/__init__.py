@@ -34,12 +34,19 @@ The evaluation callback plays a fixed list of validation columns drawn with
 ``VALIDATION_COLUMN_SEED`` (10000), disjoint from the training streams and from the
 leaderboard's test columns (``agents.evaluate.TEST_COLUMN_SEED``, 20000).
 
+Priors (``--prior theory``, ``agents.prior``): the continuum theory's minimum drive,
+appended to the observation as two actions (``PriorObservation``, a VecEnv wrapper, in
+training and in the evaluation callback; ``SB3Agent`` appends the same when it plays);
+with ``--residual s`` the policy's actions are offsets from it. Both are recorded in
+``train_config.json`` and kept on resume.
+
 ``SB3Agent(path)`` makes a saved model an agent like the baselines
 (``agent.run(env, seed=...)``), normalising observations with the saved statistics.
 
 Modules: ``hyperparams`` (typed YAML), ``callbacks`` (module-level callbacks),
-``training`` (``train``), ``policy`` (``SB3Agent``); the env keyword arguments they share
-with the evaluation live in ``agents.env_kwargs`` (no RL library there).
+``training`` (``train``), ``policy`` (``SB3Agent``), ``prior`` (``PriorObservation``);
+the env keyword arguments they share with the evaluation live in ``agents.env_kwargs``
+(no RL library there).
 """
 
 from agents.env_kwargs import (
