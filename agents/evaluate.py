@@ -119,6 +119,9 @@ class Evaluation:
         set name -> list of Column.
     settings : dict
         Budget, env kwargs, seeds, grid.
+    reference : dict
+        (agent name, set name) -> {column index: mean ratio}: agents of an earlier run
+        of the same settings (``add_reference``), compared in ``wins`` but not rerun.
     """
 
     rows: list[dict[str, Any]]
@@ -126,6 +129,34 @@ class Evaluation:
     minima: dict[tuple[str, int], SimulatedMinimum]
     columns: dict[str, list[Column]]
     settings: dict[str, Any] = field(default_factory=dict)
+    reference: dict[tuple[str, str], dict[int, float]] = field(default_factory=dict)
+
+    #: settings two runs must share for their columns and episodes to be the same
+    SAME_RUN_KEYS = ("budget", "env_kwargs", "seed", "column_seed", "episodes", "n_columns",
+                     "criterion", "gamma_floor", "gamma_none", "omega_range", "grid")
+
+    def add_reference(self, path: str | Path) -> list[str]:
+        """Add the agents of an earlier run's ``episodes.json`` (same settings: the same
+        columns, episode seeds and minima) for ``wins``; agents evaluated here keep their
+        own episodes. Returns the agents added; raises ValueError on other settings."""
+        data = json.loads(Path(path).read_text())
+        theirs = data.get("settings", {})
+        diff = [k for k in self.SAME_RUN_KEYS
+                if json.dumps(theirs.get(k), sort_keys=True, default=str)
+                != json.dumps(self.settings.get(k), sort_keys=True, default=str)]
+        if diff:
+            raise ValueError(f"{path} was evaluated with other settings ({', '.join(diff)}): "
+                             "its columns or episodes are not these")
+        per: dict[tuple[str, str], dict[int, list[float]]] = {}
+        for ep in data["episodes"]:
+            key = (ep["agent"], ep["set"])
+            if key in self.records:
+                continue
+            per.setdefault(key, {}).setdefault(int(ep["column_index"]), []).append(
+                float(ep["score"]["ratio_simulated"]))
+        for key, cols in per.items():
+            self.reference[key] = {j: float(np.mean(v)) for j, v in cols.items()}
+        return sorted({a for a, _ in per})
 
     def markdown(self) -> str:
         """The leaderboard as a markdown table, with a line on the settings."""
@@ -154,6 +185,8 @@ class Evaluation:
                 f"{rt.median:.3f} | [{rt.q25:.3f}, {rt.q75:.3f}] | {mts} | "
                 f"{r['within_rate']:.0%} | {r['success_rate']:.0%} | {r['wall_time']:.2f} |")
         agent_names = list(dict.fromkeys(r["agent"] for r in self.rows))
+        shown = [a for a in SEARCH_BASELINES
+                 if a not in agent_names and any(k[0] == a for k in self.reference)]
         win_rows = []
         for a in agent_names:
             if a in SEARCH_BASELINES:
@@ -164,7 +197,9 @@ class Evaluation:
                     win_rows.append(f"| {a} | {name} | {w[0]} / {w[1]} |")
         if win_rows:
             lines += ["", "Columns where an agent's best / sim. min is strictly below that of "
-                      f"every one of {', '.join(SEARCH_BASELINES)} (mean over episodes):", "",
+                      f"every one of {', '.join(SEARCH_BASELINES)} (mean over episodes"
+                      + (f"; {', '.join(shown)} from an earlier run of the same settings"
+                         if shown else "") + "):", "",
                       "| agent | columns | beats all of them on |", "|---|---|---:|",
                       *win_rows]
         lines += ["", "Columns (simulated minimum of Gamma_c over w0, force criterion, and "
@@ -180,7 +215,10 @@ class Evaluation:
         return "\n".join(lines)
 
     def column_ratios(self, agent: str, set_name: str) -> dict[int, float]:
-        """Column index -> the agent's mean best / simulated minimum over its episodes."""
+        """Column index -> the agent's mean best / simulated minimum over its episodes
+        (from ``reference`` if it was not evaluated here)."""
+        if (agent, set_name) not in self.records:
+            return dict(self.reference.get((agent, set_name), {}))
         per: dict[int, list[float]] = {}
         for j, _, sc in self.records.get((agent, set_name), []):
             per.setdefault(j, []).append(sc.ratio_simulated)

@@ -384,7 +384,7 @@ def test_evaluate_command_tiny(tmp_path, capsys):
     assert list((tmp_path / "cache").glob("simulated_minimum_*.json"))
 
 
-def test_wins_count_columns_strictly_below_every_baseline():
+def test_wins_count_columns_strictly_below_every_baseline(tmp_path):
     """``Evaluation.wins``: per column the mean ratio over episodes, a win only when
     strictly below each of random, scan and bayesopt (hand-built scores: the oracle is
     the count by eye); the markdown lists it for non-baselines only."""
@@ -405,6 +405,23 @@ def test_wins_count_columns_strictly_below_every_baseline():
     # column 0 wins; 1 loses to random (1.9); 2 ties scan (1.5): no win
     assert ev.wins("mine", "randomized") == (1, 3)
     assert ev.wins("mine", "randomized", against=("random", "missing")) is None
+    # the baselines from an earlier run's episodes.json (same settings), not rerun
+    settings = {"budget": 32, "seed": 0, "column_seed": 20000}
+    earlier = {"settings": settings, "episodes": [
+        {"agent": a, "set": "randomized", "column_index": j,
+         "score": {"ratio_simulated": r}}
+        for a, cols in ratios.items() for j, rs in enumerate(cols) for r in rs]}
+    path = tmp_path / "episodes.json"
+    path.write_text(json.dumps(earlier))
+    ev2 = Evaluation(rows=[], records={("mine", "randomized"): records[("mine", "randomized")]},
+                     minima={}, columns={"randomized": []}, settings=dict(settings))
+    assert ev2.wins("mine", "randomized") is None
+    assert ev2.add_reference(path) == ["bayesopt", "random", "scan"]  # "mine" stays its own
+    assert ev2.wins("mine", "randomized") == (1, 3)
+    other = Evaluation(rows=[], records={}, minima={}, columns={},
+                       settings={**settings, "seed": 1})
+    with pytest.raises(ValueError, match="other settings \\(seed\\)"):
+        other.add_reference(path)
 
 
 def test_evaluate_rejects_unknown_agent(tmp_path, capsys):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from shakenv_cli.common import (
     check_output_dir,
     count,
@@ -50,6 +52,10 @@ def register(sub) -> None:
                    help="randomized columns drawn in the figure (default 3)")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--compare", nargs="+", action="extend", default=None, metavar="JSON",
+                   help="episodes.json of earlier runs with the same settings: their "
+                   "random, scan and bayesopt episodes join the per-column comparison "
+                   "without being rerun")
 
     def run(args) -> int:
         from dataclasses import replace
@@ -66,6 +72,9 @@ def register(sub) -> None:
                 grid = replace(grid, **{field: value})
         if args.no_refine:
             grid = replace(grid, refine=False)
+        for path in args.compare or []:
+            if not Path(path).is_file():
+                raise ValueError(f"--compare: no file {path}")
         ev = evaluate_agents(args.agent, column_sets=tuple(args.columns or ["paper"]),
                              episodes=args.episodes, n_columns=args.n_columns,
                              column_seed=(TEST_COLUMN_SEED if args.column_seed is None
@@ -73,6 +82,11 @@ def register(sub) -> None:
                              seed=args.seed, budget=args.budget, env_kwargs=args.env_kwargs,
                              cache_dir=args.cache_dir, grid=grid,
                              progress=not args.no_progress)
+        for path in args.compare or []:
+            try:
+                ev.add_reference(path)
+            except (ValueError, KeyError) as e:
+                raise ValueError(f"--compare {path}: {e}") from None
         paths = write_outputs(ev, args.out, figure=not args.no_figure, panels=args.panels)
         print(ev.markdown())
         print()
