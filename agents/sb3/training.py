@@ -195,6 +195,9 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         if hp.algo == "sac" and latest[3] is not None:
             model.load_replay_buffer(str(latest[3]))
         model.set_random_seed(seed + done_before)
+        # the model's own count: a model copied in beside another run's train_config.json
+        # (e.g. a best model, to fine-tune it) has fewer timesteps than that config says
+        done_before = int(model.num_timesteps)
     else:
         model = cls(hp.policy, venv, seed=seed, device="cpu", tensorboard_log=tb,
                     # a copy: SB3 adds its own entries to the dict it is given
