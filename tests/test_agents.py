@@ -363,6 +363,30 @@ def test_tiny_ppo_with_prior_trains_and_plays_with_it(tmp_path):
         assert np.all(np.abs(space.action(t.gamma, t.omega) - prior) <= 0.25 + 1e-6)
 
 
+@needs_sb3
+def test_shipped_policy_loads_and_plays_within_its_residual_reach():
+    """``--agent pretrained``: the policy in agents/pretrained loads from the checkout
+    (< 5 MB, issue 12), with the prior and residual actions its train_config.json names,
+    and every trial of an episode lies within the residual's reach of the theory's point
+    (the mapping ``SB3Agent`` applies; the linear-model env answers without simulating)."""
+    from agents.evaluate import PRETRAINED_DIR, load_agent
+    from agents.prior import prior_features
+
+    size = sum(p.stat().st_size for p in PRETRAINED_DIR.iterdir() if p.is_file())
+    assert size < 5 * 2**20
+    agent = load_agent("pretrained")
+    assert agent.prior == "theory" and agent.residual is not None
+    assert agent.model.observation_space.shape == (17,)
+    env = BeadColumnEnv(model="linear")
+    rec = agent.run(env, seed=0, column=PAPER)
+    assert rec.n_trials == env.budget
+    space = DriveSpace.of(env)
+    prior = prior_features("theory", PAPER, space)
+    for t in rec.trials:
+        assert np.all(np.abs(space.action(t.gamma, t.omega) - prior)
+                      <= agent.residual + 1e-6)
+
+
 def test_evaluate_command_tiny(tmp_path, capsys):
     """``shakenv evaluate``: scripted, the paper's column, one episode, budget 6, model
     auto (near the threshold the simulator answers)."""
