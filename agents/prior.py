@@ -12,9 +12,10 @@ env's layer, and a prior is the agent's input, not the physics.
   paper's theory puts the lowest fluidizing drive, as two actions in [-1, 1] (normalised
   log Gamma*, normalised log w*, the env's action map; clipped into the box). The
   scripted agent starts at the same point. It is the linear theory of a continuous
-  column: the simulated minimum of a column of beads lies near it, not on it (up to
-  ~15 % higher in Gamma on the held-out columns: the contacts soften as the top force
-  nears zero), so the agent still has to search.
+  column: the simulated minimum of a column of beads lies near it, not on it (on the
+  20 test columns 1.02-1.48 x higher in Gamma, ~1.15 x typically, at 0.8-1.0 x the
+  frequency: the contacts soften as the top force nears zero), so the agent still has
+  to search.
 
 **Residual actions** (``residual=s``, optional): the policy's action b in [-1, 1]² is then
 read as an offset from the prior, a = clip(prior + s b, -1, 1) in the env's action
