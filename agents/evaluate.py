@@ -147,15 +147,14 @@ class Evaluation:
         if diff:
             raise ValueError(f"{path} was evaluated with other settings ({', '.join(diff)}): "
                              "its columns or episodes are not these")
-        per: dict[tuple[str, str], dict[int, list[float]]] = {}
+        per: dict[tuple[str, str], list[tuple[int, float]]] = {}
         for ep in data["episodes"]:
             key = (ep["agent"], ep["set"])
-            if key in self.records:
-                continue
-            per.setdefault(key, {}).setdefault(int(ep["column_index"]), []).append(
-                float(ep["score"]["ratio_simulated"]))
-        for key, cols in per.items():
-            self.reference[key] = {j: float(np.mean(v)) for j, v in cols.items()}
+            if key not in self.records:
+                per.setdefault(key, []).append((int(ep["column_index"]),
+                                                float(ep["score"]["ratio_simulated"])))
+        for key, pairs in per.items():
+            self.reference[key] = _column_means(pairs)
         return sorted({a for a, _ in per})
 
     def markdown(self) -> str:
@@ -219,10 +218,8 @@ class Evaluation:
         (from ``reference`` if it was not evaluated here)."""
         if (agent, set_name) not in self.records:
             return dict(self.reference.get((agent, set_name), {}))
-        per: dict[int, list[float]] = {}
-        for j, _, sc in self.records.get((agent, set_name), []):
-            per.setdefault(j, []).append(sc.ratio_simulated)
-        return {j: float(np.mean(v)) for j, v in per.items()}
+        return _column_means((j, sc.ratio_simulated)
+                             for j, _, sc in self.records[(agent, set_name)])
 
     def wins(self, agent: str, set_name: str,
              against: Sequence[str] = SEARCH_BASELINES) -> tuple[int, int] | None:
@@ -261,6 +258,14 @@ class Evaluation:
                                     "trials_to_within": sc.trials_to_within}}
                          for (a, n), items in self.records.items() for j, rec, sc in items],
         }
+
+
+def _column_means(pairs) -> dict[int, float]:
+    """Column index -> mean ratio, from (column index, ratio) pairs (one per episode)."""
+    per: dict[int, list[float]] = {}
+    for j, r in pairs:
+        per.setdefault(j, []).append(r)
+    return {j: float(np.mean(v)) for j, v in per.items()}
 
 
 def _unique_names(agents: Sequence[Agent], specs: Sequence[str]) -> list[str]:

@@ -254,6 +254,17 @@ def test_tiny_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path, capsys):
     assert (tmp_path / "eval" / "leaderboard.md").is_file()
 
 
+def _assert_within_reach(rec, env, column, residual):
+    """Every trial of a residual policy's episode lies within ``residual`` (action units,
+    + rounding) of the theory's point: the mapping ``SB3Agent`` applies."""
+    from agents.prior import prior_features
+
+    space = DriveSpace.of(env)
+    prior = prior_features("theory", column, space)
+    for t in rec.trials:
+        assert np.all(np.abs(space.action(t.gamma, t.omega) - prior) <= residual + 1e-6)
+
+
 @needs_sb3
 def test_prior_observation_appends_each_episodes_theory_minimum():
     """``PriorObservation`` on the batched env: entries 15-16 are the theory's minimum
@@ -332,7 +343,6 @@ def test_residual_actions_are_offsets_from_the_prior():
 def test_tiny_ppo_with_prior_trains_and_plays_with_it(tmp_path):
     """A policy trained with ``--prior theory`` records it, resumes with it, refuses
     another, and as an agent sees the same 17 entries it was trained on."""
-    from agents.prior import prior_features
     from agents.sb3.training import train
     from agents.sb3_agents import SB3Agent
 
@@ -357,10 +367,7 @@ def test_tiny_ppo_with_prior_trains_and_plays_with_it(tmp_path):
     rec = agent.run(env, seed=0, column=PAPER)
     assert rec.n_trials == 8
     # every trial lies within the residual's reach of the prior (the policy acts around it)
-    space = DriveSpace.of(env)
-    prior = prior_features("theory", PAPER, space)
-    for t in rec.trials:
-        assert np.all(np.abs(space.action(t.gamma, t.omega) - prior) <= 0.25 + 1e-6)
+    _assert_within_reach(rec, env, PAPER, 0.25)
 
 
 @needs_sb3
@@ -370,7 +377,6 @@ def test_shipped_policy_loads_and_plays_within_its_residual_reach():
     and every trial of an episode lies within the residual's reach of the theory's point
     (the mapping ``SB3Agent`` applies; the linear-model env answers without simulating)."""
     from agents.evaluate import PRETRAINED_DIR, load_agent
-    from agents.prior import prior_features
 
     size = sum(p.stat().st_size for p in PRETRAINED_DIR.iterdir() if p.is_file())
     assert size < 5 * 2**20
@@ -380,11 +386,7 @@ def test_shipped_policy_loads_and_plays_within_its_residual_reach():
     env = BeadColumnEnv(model="linear")
     rec = agent.run(env, seed=0, column=PAPER)
     assert rec.n_trials == env.budget
-    space = DriveSpace.of(env)
-    prior = prior_features("theory", PAPER, space)
-    for t in rec.trials:
-        assert np.all(np.abs(space.action(t.gamma, t.omega) - prior)
-                      <= agent.residual + 1e-6)
+    _assert_within_reach(rec, env, PAPER, agent.residual)
 
 
 def test_evaluate_command_tiny(tmp_path, capsys):

@@ -165,12 +165,10 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
         if previous.get("algo") != hp.algo:
             raise ValueError(f"--resume: {out} holds a {previous.get('algo')!r} model, "
                              f"not {hp.algo!r}")
-        if prior is not None and prior != previous.get("prior"):
-            raise ValueError(f"--resume: {out} was trained with prior "
-                             f"{previous.get('prior')!r}, not {prior!r}")
-        if residual is not None and residual != previous.get("residual"):
-            raise ValueError(f"--resume: {out} was trained with residual "
-                             f"{previous.get('residual')!r}, not {residual!r}")
+        for name, given in (("prior", prior), ("residual", residual)):
+            if given is not None and given != previous.get(name):
+                raise ValueError(f"--resume: {out} was trained with {name} "
+                                 f"{previous.get(name)!r}, not {given!r}")
         prior, residual = previous.get("prior"), previous.get("residual")
     prior = check_prior(prior)
     residual = check_residual(prior, residual)
