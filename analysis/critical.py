@@ -31,7 +31,7 @@ from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response
 from shakenv.column import ParameterTypeError, check_positive, show
 from shakenv.models import MODELS, Model, get_model
-from shakenv.models.base import check_criterion
+from shakenv.models.base import Answer, check_criterion
 from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
 from shakenv.models.bounds import linear_threshold, model_error_bounds
 from shakenv.models.linear import check_omega, eigenfrequencies
@@ -53,6 +53,15 @@ FLYING_STEP = 0.25
 #: The simulations of a search judge their margins to this fraction of rtol (the margin
 #: falls from 1 at A0 = 0 to 0 at onset, so a margin error e moves Gamma_c by ~e relative).
 MARGIN_TOL_PER_RTOL = 0.1
+#: The discretisation check of a search (``Model.refined``): the change of the margin at the
+#: bracket end nearest the onset when the step is halved, beyond the two runs' own margin
+#: errors, times this factor is taken as the coarse run's discretisation error. A method
+#: of order p has 2^p / (2^p - 1) times the change: 4/3 for the second-order integrators
+#: of the time-domain model; 2 holds down to order 1 (a user's model).
+DISCRETISATION_FACTOR = 2.0
+#: Halvings of the step a search makes at most when that error alone exceeds rtol (each
+#: doubles the cost of a run); beyond them the search says so (converged=False).
+MAX_REFINEMENTS = 3
 
 
 @dataclass(frozen=True)
@@ -88,7 +97,8 @@ class CriticalResult:
     error_bound : float
         Relative error bound of ``gamma``: for a search the bracket width (A+ - A-) / A+
         (the model's own threshold lies inside), widened where a bracket end's margin is
-        uncertain by its margin error over the margin's slope; the periodic model's
+        uncertain by its margin error over the margin's slope, plus
+        ``discretisation_error``; the periodic model's
         estimate of its truncation error; for the closed forms the derived bound of
         ``model_error_bounds`` against the nonlinear onset.
     search : str
@@ -101,6 +111,15 @@ class CriticalResult:
         Model evaluations: time integrations of a search, or 1 for a direct threshold.
     detail : object
         The model's own threshold result (``shakenv.periodic.OnsetOrbit``) or None.
+    discretisation_error : float
+        A search's estimate of the relative error of ``gamma`` from the model's
+        discretisation (the time-domain model's step: the bracket end nearest the onset run
+        again at half the step, ``Model.refined``), included in ``error_bound``; 0 where
+        the model has no such check.
+    refined_model : Model or None
+        Where the discretisation check refined the step: the model whose runs gave
+        ``bracket`` (``TimeDomainModel(dt=..., method=...)``; re-run its ends with its
+        options, not the coarse ones). None otherwise.
     """
 
     gamma: float
@@ -118,6 +137,8 @@ class CriticalResult:
     message: str = ""
     n_evaluations: int = 0
     detail: Any = None
+    discretisation_error: float = 0.0
+    refined_model: Any = None
 
     @property
     def gamma_bracket(self) -> tuple[float, float]:
@@ -175,6 +196,14 @@ class _Counter:
             self.bar.update(1)
             self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.gravity:.5g}")
         return m
+
+    def count(self, sim_time: float, stable: bool) -> None:
+        """Book a run that is not a point of the search (the discretisation check)."""
+        self.n += 1
+        self.sim_time += float(sim_time)
+        self.all_stable &= bool(stable)
+        if self.bar is not None:
+            self.bar.update(1)
 
     def bracket(self) -> tuple[float, float]:
         """Tightest (A-, A+) among the evaluated points (margin >= 0 at A-, < 0 at A+)."""
@@ -298,12 +327,17 @@ def _model(model, model_options: dict | None, sim_options: dict | None,
 
 def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion: str,
             search: str, progress: bool, max_gamma: float,
-            bracket: tuple[float, float] | None, t0: float) -> CriticalResult:
+            bracket: tuple[float, float] | None, t0: float,
+            refinements: int = MAX_REFINEMENTS) -> CriticalResult:
     """Bracketing search on the margin of ``mdl.evaluate`` (models without a threshold).
 
     Each evaluation gives the margin, its error (``Answer.error_bound``: the time-domain
     run's margin error) and whether the computation was stable; uncertain verdicts widen
-    the error bound instead of failing the search (``_Counter.error_bound``).
+    the error bound instead of failing the search (``_Counter.error_bound``). Once the
+    bracket has closed, the discretisation check (``_discretisation_error``) adds the
+    error of the model's step to the bound; where that alone misses rtol the search is
+    redone around the bracket with the step halved, at most ``refinements`` times
+    (negative: no check).
     """
     g = column.gravity
     w2 = omega * omega
@@ -314,8 +348,11 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
     bar = progress_bar(desc=f"Gamma_c at {omega:g} rad/s", unit="run", leave=False,
                        enabled=progress)
     try:
+        answers: dict[float, Answer] = {}
+
         def run(amp: float) -> tuple:
             ans = mdl.evaluate(column, Drive(amp, omega), criterion)
+            answers[amp] = ans
             note = "" if ans.converged else ans.message
             return ans.margin, ans.cost, ans.stable, ans.error_bound, note
 
@@ -382,15 +419,29 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                 step *= 2
             lo, hi = cnt.bracket()
             root = min(max(root, lo), hi)
+        bound, width, why = cnt.error_bound()
+        disc, fine, disc_note = 0.0, None, ""
+        if bound < rtol and cnt.all_stable and refinements >= 0:
+            disc, fine, disc_note = _discretisation_error(mdl, cnt, answers, column, omega,
+                                                          criterion)
     finally:
         if bar is not None:
             bar.close()
-    bound, width, why = cnt.error_bound()
+    if bound < rtol <= bound + disc < math.inf and fine is not None and refinements > 0 \
+            and cnt.all_stable:
+        return _refined_search(fine, cnt, column, omega, rtol=rtol, criterion=criterion,
+                               search=search, progress=progress, max_gamma=max_gamma,
+                               t0=t0, refinements=refinements, width=width + disc,
+                               note=disc_note)
+    plain, bound = bound, bound + disc
     converged = bool(bound < rtol and cnt.all_stable)
     if converged:
         msg = "converged"
     elif not cnt.all_stable:
         msg = "an unstable run"
+    elif disc > 0 and plain < rtol:
+        msg = (f"not converged: the discretisation error {disc:.2g} of Gamma_c (the "
+               f"bracket's {plain:.2g}) misses rtol {rtol:g}: {disc_note}")
     elif why:
         msg = f"not converged: {why}"
     else:
@@ -404,7 +455,106 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
                           model=mdl.name, criterion=criterion, error_bound=bound,
-                          search=search, omega=omega, message=msg, n_evaluations=cnt.n)
+                          search=search, omega=omega, message=msg, n_evaluations=cnt.n,
+                          discretisation_error=disc)
+
+
+def _discretisation_error(mdl: Model, cnt: _Counter, answers: dict, column: Column,
+                          omega: float, criterion: str) -> tuple[float, Model | None, str]:
+    """(relative error of Gamma_c from the model's discretisation, the refined model or
+    None, what was measured).
+
+    The end of the closed bracket nearest the onset (smallest |margin|) is evaluated again
+    by ``mdl.refined`` (the time-domain model: half the step). The margins' change beyond
+    the two runs' margin errors, times ``DISCRETISATION_FACTOR``, is the coarse margin's
+    discretisation error; over the margin's slope in ln A0 (the secant of
+    ``_local_slope``) it is the error of Gamma_c. The time-domain error bound otherwise
+    counts the transient only: on a weakly damped pair of beads (N = 2, beta = 10 m²/s,
+    120 rad/s, where the margin falls only 0.02 per unit ln Gamma) the step alone moved
+    the onset by 0.2 % at rtol 1e-3.
+    """
+    lo, hi = cnt.bracket()
+    ms = dict(cnt.points)
+    ends = [a for a in (lo, hi) if a in answers]
+    if not ends:
+        return 0.0, None, ""
+    a = min(ends, key=lambda x: abs(ms[x]))
+    coarse = answers[a]
+    fine = mdl.refined(coarse)
+    if fine is None:
+        return 0.0, None, ""
+    ans = fine.evaluate(column, Drive(a, omega), criterion)
+    cnt.count(ans.cost, ans.stable)
+    gam = a * omega**2 / column.gravity
+    if not (ans.stable and math.isfinite(ans.margin) and math.isfinite(ans.error_bound)):
+        return math.inf, fine, (f"refined ({fine!r}), the run at Gamma = {gam:.6g} did not "
+                                f"converge: {ans.message}")
+    change = abs(ans.margin - coarse.margin)
+    excess = max(0.0, change - coarse.error_bound - ans.error_bound)
+    slope = _local_slope(cnt, lo, hi)
+    disc = DISCRETISATION_FACTOR * excess / slope if slope > 0 else math.inf
+    note = (f"refined ({fine!r}), the margin at Gamma = {gam:.6g} moved by {change:.2g} "
+            f"(margin errors {coarse.error_bound:.2g}, {ans.error_bound:.2g})")
+    return disc, fine, note
+
+
+#: The margin's local slope at the onset comes from the nearest this many runs up to the
+#: bracket's upper end, within this distance in ln A0 below it (the margin is concave in
+#: ln A0 below the onset: the nearest runs give the smallest slope, the largest error).
+LOCAL_SLOPE_RUNS = 4
+LOCAL_SLOPE_WINDOW = 0.05
+
+
+def _local_slope(cnt: _Counter, lo: float, hi: float) -> float:
+    """-dm / d ln A0 at the onset: the least-squares slope of the ``LOCAL_SLOPE_RUNS``
+    nearest runs up to the bracket's upper end within ``LOCAL_SLOPE_WINDOW`` below it (two
+    runs at least), or the secant of ``_Counter._slope`` if smaller. Beyond the onset the
+    time-domain margin of a separating column dives (the clamped top force), so runs
+    above it would steepen the slope and understate the error: that secant, which
+    reaches the nearest runs whose
+    margins exceed their errors, gave 26 against 0.37 near the onset on N = 10,
+    beta = 30 m²/s, 50 rad/s; at 120 rad/s a fit reaching 0.5 % above the onset gave 0.83,
+    one over the runs 5 % below it 0.34, the nearest four 0.18. The smaller of the fit and
+    the secant is kept."""
+    far = cnt._slope(lo, hi) * hi
+    pts = sorted(((math.log(a), m) for a, m in cnt.points
+                  if 0 < a <= hi and math.log(hi / a) <= LOCAL_SLOPE_WINDOW),
+                 reverse=True)[:LOCAL_SLOPE_RUNS]
+    if len({x for x, _ in pts}) >= 2:
+        x, y = np.array(pts).T
+        near = -float(np.polyfit(x, y, 1)[0])
+        if near > 0:
+            return min(near, far)
+    return far
+
+
+def _refined_search(fine: Model, cnt: _Counter, column: Column, omega: float, *,
+                    rtol: float, criterion: str, search: str, progress: bool,
+                    max_gamma: float, t0: float, refinements: int, width: float,
+                    note: str) -> CriticalResult:
+    """The search again with the refined model, in a bracket around the coarse one
+    (widened by twice its width and discretisation error; from the linear guess if that
+    holds no sign change), its runs booked with the coarse search's."""
+    lo, hi = cnt.bracket()
+    gam = omega**2 / column.gravity
+    grow = 2.0 * width
+    near = (max(lo, 0.0) * gam * max(0.0, 1.0 - grow), hi * gam * (1.0 + grow))
+    sub = _search(fine, column, omega, rtol=rtol, criterion=criterion, search=search,
+                  progress=progress, max_gamma=max_gamma, bracket=near, t0=t0,
+                  refinements=refinements - 1)
+    n_extra, t_extra = cnt.n, cnt.sim_time
+    if not math.isfinite(sub.error_bound) and "holds no sign change" in sub.message:
+        n_extra += sub.n_simulations
+        t_extra += sub.simulated_time
+        sub = _search(fine, column, omega, rtol=rtol, criterion=criterion, search=search,
+                      progress=progress, max_gamma=max_gamma, bracket=None, t0=t0,
+                      refinements=refinements - 1)
+    return replace(sub, n_simulations=sub.n_simulations + n_extra,
+                   n_evaluations=sub.n_evaluations + n_extra,
+                   simulated_time=sub.simulated_time + t_extra,
+                   wall_time=time.perf_counter() - t0,
+                   message=f"{sub.message} (the step halved: {note})",
+                   refined_model=sub.refined_model or fine)
 
 
 def _undamped_note(column: Column, omega: float) -> str:
@@ -437,7 +587,8 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                     search: str = "brent", progress: bool = False, max_gamma: float = 20.0,
                     bracket: tuple[float, float] | None = None,
                     sim_options: dict | None = None,
-                    model_options: dict | None = None) -> CriticalResult:
+                    model_options: dict | None = None,
+                    check_discretisation: bool = True) -> CriticalResult:
     """The critical Froude number Gamma_c at drive frequency ``omega``.
 
     Parameters
@@ -471,6 +622,14 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         raise ValueError.
     model_options : dict, optional
         Options of the model itself (e.g. ``{"harmonics": 32}`` for "periodic").
+    check_discretisation : bool
+        A search (the time-domain model) runs the bracket end nearest the onset again at
+        half the step and counts the margin's change in ``error_bound``
+        (``CriticalResult.discretisation_error``); where that misses rtol it searches
+        again at half the step (at most ``MAX_REFINEMENTS`` times). False skips the check:
+        one run fewer, but the error bound then counts the transient only (on a weakly
+        damped short column, N = 10, beta = 30 m²/s, 120 rad/s, such a search at rtol
+        1e-4 said converged 1.6e-4 below the periodic model's onset).
 
     Returns
     -------
@@ -493,6 +652,9 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     check_criterion(criterion)
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    if not isinstance(check_discretisation, (bool, np.bool_)):
+        raise ValueError(f"check_discretisation must be True or False, got "
+                         f"{check_discretisation!r}")
     max_gamma = check_positive("max_gamma", max_gamma)
     w2 = omega * omega
     amp_of = column.gravity / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
@@ -511,7 +673,8 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         thr = cand.threshold(column, omega, criterion, rtol)
         if thr is None:
             res = _search(cand, column, omega, rtol=rtol, criterion=criterion, search=search,
-                          progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0)
+                          progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0,
+                          refinements=MAX_REFINEMENTS if check_discretisation else -1)
         else:
             res = _from_threshold(thr, t0)
             if res.converged and not res.gamma <= max_gamma:

@@ -150,3 +150,69 @@ def test_explicit_and_implicit_integrators_agree_on_gamma_c():
         "method": "verlet", "dt": 0.5 * min(lim["elastic"], lim["damping"])})
     im = critical_froude(PAPER, 120.0, sim_options={"method": "imex"})
     assert abs(ex.gamma / im.gamma - 1) < 1e-3
+
+
+def _stepped_model(a_true: float, shift0: float):
+    """A model with a time step: margin 1 - A0 / (a_true (1 + shift0 (dt / dt0)²)), exact
+    in everything but the step, which ``refined`` halves (the time-domain model's contract).
+    """
+    from shakenv.models.base import Answer, Model
+
+    class Stepped(Model):
+        name = "stepped"
+        options = {"dt": 1.0}
+
+        def evaluate(self, column, drive, criterion="force"):
+            a_c = a_true * (1.0 + shift0 * self.config["dt"] ** 2)
+            m = 1.0 - drive.amplitude / a_c
+            return Answer(model=self.name, criterion=criterion, separated=m < 0, margin=m,
+                          response=None, error_bound=0.0, converged=True, stable=True,
+                          message="", wall_time=0.0, cost=1.0, detail=self.config["dt"])
+
+        def refined(self, answer):
+            return type(self)(dt=0.5 * answer.detail)
+
+    return Stepped()
+
+
+def test_the_discretisation_check_refines_the_step_until_the_onset_stops_moving():
+    # Oracle: the analytic onset a_true of a model whose step shifts it by shift0 (dt/dt0)².
+    # Unchecked, the search converges on the coarse model's onset (1e-3 off at rtol 1e-4);
+    # checked, it halves the step until the margin's change (x2, DISCRETISATION_FACTOR)
+    # fits rtol: three halvings leave 1e-3 / 64 = 1.6e-5.
+    omega = 100.0
+    a_true = 0.5 * PAPER.gravity / omega**2
+    mdl = _stepped_model(a_true, 1e-3)
+    plain = critical_froude(PAPER, omega, model=mdl, rtol=1e-4, check_discretisation=False)
+    assert plain.converged and plain.discretisation_error == 0.0
+    assert plain.amplitude / a_true - 1 == pytest.approx(1e-3, rel=0.1)
+    res = critical_froude(PAPER, omega, model=mdl, rtol=1e-4)
+    assert res.converged and "step halved" in res.message
+    assert abs(res.amplitude / a_true - 1) < 1e-4
+    assert res.error_bound < 1e-4 and res.n_simulations > plain.n_simulations
+    # a step error that three halvings cannot bring under rtol is reported, not hidden
+    far = critical_froude(PAPER, omega, model=_stepped_model(a_true, 0.1), rtol=1e-4)
+    assert not far.converged and "discretisation error" in far.message
+    with pytest.raises(ValueError, match="check_discretisation"):
+        critical_froude(PAPER, omega, check_discretisation="yes")
+
+
+def test_time_domain_onset_is_checked_against_its_step():
+    # N = 10, beta = 30 m²/s, 120 rad/s: at the time domain's automatic step the margin near
+    # onset is off by ~2.4e-5 (dt, dt/2, dt/4, dt/8 from the periodic orbit: -1.2e-5,
+    # +6.2e-6, +1.1e-5, +1.23e-5, against the orbit's +1.28e-5), which the flat margin
+    # (0.16 per unit ln Gamma) turns into 1.6e-4 of Gamma_c: more than rtol 1e-4, with the
+    # transient converged. Oracle: the periodic model's onset (an independent method on the
+    # same equations) at rtol 1e-7.
+    from shakenv.models.periodic.orbit import onset_orbit
+
+    col = Column(n_beads=10, beta=30.0)
+    ref = onset_orbit(col, 120.0, rtol=1e-7).gamma
+    res = critical_froude(col, 120.0, criterion="force", model="timedomain", rtol=1e-4)
+    assert res.converged and "step halved" in res.message
+    assert abs(res.gamma / ref - 1) < 1e-4
+    # without the check the search claims the same rtol and misses it: the check is what
+    # makes the claim true here (if the integrator's error shrinks, this line may go)
+    plain = critical_froude(col, 120.0, criterion="force", model="timedomain", rtol=1e-4,
+                            check_discretisation=False)
+    assert plain.converged and abs(plain.gamma / ref - 1) > 1e-4

@@ -254,8 +254,9 @@ small_column = st.builds(lambda n, beta: Column.paper(n).replace(beta=beta), st.
 
 
 def _prop_critical_nonlinear(col, omega, criterion):
-    """A converged answer's bracket is honest: re-simulated with the same options, A- holds
-    and A+ separates (the search's own definition, checked outside the search)."""
+    """A converged answer's bracket is honest: re-simulated with the same options (and the
+    step the search ended with), A- holds and A+ separates (the search's own definition,
+    checked outside the search)."""
     opts = {"max_bead_steps": 5e6}
     try:
         res = critical_froude(col, omega, criterion=criterion, rtol=1e-2, sim_options=opts,
@@ -267,11 +268,14 @@ def _prop_critical_nonlinear(col, omega, criterion):
     event("converged" if res.converged else "not converged")
     if res.converged:
         lo, hi = res.bracket
+        # the step the bracket's runs used (the search's step check may have halved it)
+        fine = res.refined_model.sim_options() if res.refined_model is not None else {}
+        step = {k: fine[k] for k in ("dt", "method") if k in fine}
         for amp, sep in ((lo, False), (hi, True)):
             if amp == 0.0:
                 continue
             r = simulate(col, Drive(amp, omega), criterion=criterion,
-                         margin_tol=0.1 * 1e-2, **opts)
+                         margin_tol=0.1 * 1e-2, **opts, **step)
             assert r.separated is sep, (col.describe(), omega, amp, r.margin)
 
 

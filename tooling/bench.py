@@ -299,7 +299,8 @@ def bench_critical(omega: float = 120.0, quick: bool = False, progress: bool = T
     from shakenv.models.timedomain.simulate import plan_simulation
 
     dt_auto = plan_simulation(col, Drive(1e-5, omega)).dt
-    ref = critical_froude(col, omega, rtol=1e-5, sim_options={"dt": dt_auto / 2})
+    ref = critical_froude(col, omega, rtol=1e-5, sim_options={"dt": dt_auto / 2},
+                          check_discretisation=False)
     ref_wall = time.perf_counter() - t0
     g_ref = ref.gamma
     rows = []

@@ -47,8 +47,12 @@ def _speed_table(col: Column, quick: bool) -> tuple[list[str], float]:
     onset_orbit(col, OMEGA, rtol=1e-3)  # JIT warm-up
     lines = ["| model | rtol | Gamma_c | error vs reference | wall time (ms) | ratio to the "
              "time-domain search at rtol 1e-5 |", "|---|---:|---:|---:|---:|---:|"]
+    # the plain search (no step check: one run fewer), the strongest baseline; its error
+    # against the reference is in the table
     td, td_wall = best_of(lambda: critical_froude(col, OMEGA, rtol=1e-5, criterion="force",
-                                                model="timedomain"), 1 if quick else 2)
+                                                model="timedomain",
+                                                check_discretisation=False),
+                          1 if quick else 2)
     rows = [("time-domain search (brent)", 1e-5, td.gamma, td_wall)]
     for rtol in ((1e-3, 1e-5) if quick else (1e-3, 1e-5, 1e-8)):
         for stab in (False, True):
@@ -125,7 +129,7 @@ def _work_precision(col: Column, ref: float, quick: bool) -> tuple[list[str], li
         if dt > lim:
             continue
         r = critical_froude(col, OMEGA, rtol=1e-6, criterion="force", model="timedomain",
-                            sim_options={"dt": dt})
+                            sim_options={"dt": dt}, check_discretisation=False)
         points.append(WorkPoint("gamma_c_force", "time-domain search (setting: dt)",
                                 f"dt = {dt:.2e} s", abs(r.gamma / ref - 1), r.wall_time,
                                 r.n_simulations))
@@ -150,7 +154,8 @@ def _start_table(quick: bool) -> list[str]:
             critical_froude(col, omega, rtol=1e-2, criterion="geometric", model="timedomain",
                             sim_options=opts)  # JIT warm-up of this path
             runs[start] = critical_froude(col, omega, rtol=1e-3, criterion="geometric",
-                                          model="timedomain", sim_options=opts)
+                                          model="timedomain", sim_options=opts,
+                                          check_discretisation=False)
         a, b = runs["linear"], runs["periodic"]
         lines.append(f"| {n} | {beta:g} | {omega:g} | {a.gamma:.5f} | {b.gamma:.5f} | "
                      f"{a.simulated_time:.2f} / {b.simulated_time:.2f} | "
@@ -169,7 +174,8 @@ def _low_frequency_table(col: Column, quick: bool) -> list[str]:
         t0 = time.perf_counter()
         p = critical_froude(col, w, criterion="force", model="periodic", rtol=1e-4)
         tp = time.perf_counter() - t0
-        t = critical_froude(col, w, criterion="force", model="timedomain", rtol=1e-4)
+        t = critical_froude(col, w, criterion="force", model="timedomain", rtol=1e-4,
+                            check_discretisation=False)
         h = p.detail.orbit.harmonics if p.detail is not None else 0
         cost = p.detail.factorizations if p.detail is not None else 0
         flag = "" if p.converged and t.converged else " (not converged: " + (

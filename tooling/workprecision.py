@@ -100,8 +100,11 @@ def _response_points(col: Column, quick: bool, bar) -> list[WorkPoint]:
 
 def _gamma_points(col: Column, quick: bool, bar) -> tuple[list[WorkPoint], float, float]:
     dt_auto = plan_simulation(col, Drive(1e-5, OMEGA)).dt
-    ref = critical_froude(col, OMEGA, rtol=1e-7, sim_options={"dt": dt_auto / 8}).gamma
-    ref4 = critical_froude(col, OMEGA, rtol=1e-7, sim_options={"dt": dt_auto / 4}).gamma
+    # fixed steps (their difference is the reference's check): no step refinement here
+    ref = critical_froude(col, OMEGA, rtol=1e-7, sim_options={"dt": dt_auto / 8},
+                          check_discretisation=False).gamma
+    ref4 = critical_froude(col, OMEGA, rtol=1e-7, sim_options={"dt": dt_auto / 4},
+                           check_discretisation=False).gamma
     lim = stability_limits(col)
     ex = min(lim["elastic"], lim["damping"])
     pts = []
@@ -112,7 +115,9 @@ def _gamma_points(col: Column, quick: bool, bar) -> tuple[list[WorkPoint], float
     runs += [("shakenv verlet", f * ex, "verlet") for f in ((0.5,) if quick else (0.5, 0.25))]
     for name, dt, m in runs:
         opts = {"method": m} if dt is None else {"method": m, "dt": dt}
-        r = critical_froude(col, OMEGA, rtol=search_rtol, sim_options=opts)
+        # each point's setting is its step: the search must not refine it
+        r = critical_froude(col, OMEGA, rtol=search_rtol, sim_options=opts,
+                            check_discretisation=False)
         pts.append(WorkPoint("gamma_c", name, "auto dt" if dt is None else f"dt={dt:.2e}",
                              abs(r.gamma / ref - 1), r.wall_time, r.n_simulations))
         bar.update(1)

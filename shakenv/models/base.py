@@ -207,6 +207,18 @@ class Model:
         physics; inf when not applicable."""
         return math.inf
 
+    def refined(self, answer: Answer) -> Model | None:
+        """This model with its discretisation refined once from the one that gave
+        ``answer`` (the time-domain model: the step halved), or None (the default: no
+        discretisation to refine, or none the search can check).
+
+        A search on ``evaluate``'s margin (``analysis.critical``) evaluates the end of its
+        closed bracket nearest the onset again with the refined model and counts the
+        change of the margin beyond the two runs' own margin errors in its error bound:
+        a ``converged`` onset then no longer moves when the step is refined.
+        """
+        return None
+
     def threshold_curve(self, column: Column, omegas, criterion: str, rtol: float,
                         progress=None) -> list[Threshold | None] | None:
         """Thresholds at many frequencies by continuation, or None (no continuation:

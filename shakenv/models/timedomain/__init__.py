@@ -59,6 +59,15 @@ class TimeDomainModel(Model):
         res = simulate(column, drive, criterion=criterion, **self.sim_options())
         return self.answer_from_result(res, criterion)
 
+    def refined(self, answer: Answer) -> TimeDomainModel | None:
+        """The same runs at half the step of ``answer``'s (and its method, so that
+        ``method="auto"`` does not switch integrators with the step)."""
+        res = answer.detail
+        dt = getattr(res, "dt", math.nan)
+        if not (math.isfinite(dt) and dt > 0):
+            return None
+        return type(self)(**{**self.config, "dt": 0.5 * dt, "method": res.method})
+
     @classmethod
     def answer_from_result(cls, res, criterion: str) -> Answer:
         """The ``Answer`` of one ``SimResult`` (also of a ``simulate_batch`` run)."""
