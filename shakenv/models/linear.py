@@ -91,7 +91,11 @@ def linear_response(column: Column, omega, full: bool = False):
         rhs[0] = k[0]
         out[i, 0] = 1.0
         try:
-            out[i, 1:] = solve_banded((1, 1), ab, rhs, check_finite=False)
+            # a 1 x 1 system (N = 1) is divided through without LAPACK's singularity
+            # check: 0 / 0 there, silenced and mapped like LAPACK's LinAlgError
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sol = solve_banded((1, 1), ab, rhs, check_finite=False)
+            out[i, 1:] = sol if np.all(np.isfinite(sol)) else complex(np.inf, 0.0)
         except LinAlgError:  # exactly at an undamped eigenfrequency: unbounded response
             out[i, 1:] = complex(np.inf, 0.0)
     if full:
