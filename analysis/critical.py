@@ -467,11 +467,11 @@ def _discretisation_error(mdl: Model, cnt: _Counter, answers: dict, column: Colu
     The end of the closed bracket nearest the onset (smallest |margin|) is evaluated again
     by ``mdl.refined`` (the time-domain model: half the step). The margins' change beyond
     the two runs' margin errors, times ``DISCRETISATION_FACTOR``, is the coarse margin's
-    discretisation error; over the margin's slope in ln A0 (the secant of
-    ``_local_slope``) it is the error of Gamma_c. The time-domain error bound otherwise
-    counts the transient only: on a weakly damped pair of beads (N = 2, beta = 10 m²/s,
-    120 rad/s, where the margin falls only 0.02 per unit ln Gamma) the step alone moved
-    the onset by 0.2 % at rtol 1e-3.
+    discretisation error; over the margin's local slope in ln A0 (``_local_slope``) it is
+    the error of Gamma_c. The time-domain error bound otherwise counts the transient
+    only: on N = 10, beta = 30 m²/s, 120 rad/s (the margin falls only 0.16 per unit
+    ln Gamma there) a search at rtol 1e-4 said converged 1.6e-4 below the periodic
+    model's onset; with one halving it came within 4.8e-5.
     """
     lo, hi = cnt.bracket()
     ms = dict(cnt.points)
@@ -510,12 +510,11 @@ def _local_slope(cnt: _Counter, lo: float, hi: float) -> float:
     nearest runs up to the bracket's upper end within ``LOCAL_SLOPE_WINDOW`` below it (two
     runs at least), or the secant of ``_Counter._slope`` if smaller. Beyond the onset the
     time-domain margin of a separating column dives (the clamped top force), so runs
-    above it would steepen the slope and understate the error: that secant, which
-    reaches the nearest runs whose
-    margins exceed their errors, gave 26 against 0.37 near the onset on N = 10,
-    beta = 30 m²/s, 50 rad/s; at 120 rad/s a fit reaching 0.5 % above the onset gave 0.83,
-    one over the runs 5 % below it 0.34, the nearest four 0.18. The smaller of the fit and
-    the secant is kept."""
+    above it would steepen the slope and understate the error: that secant, which reaches
+    the nearest runs whose margins exceed their errors, gave 26 against 0.37 near the
+    onset on N = 10, beta = 30 m²/s, 50 rad/s; at 120 rad/s a fit reaching 0.5 % above
+    the onset gave 0.83, one over the runs 5 % below it 0.34, the nearest four 0.18. The
+    smaller of the fit and the secant is kept."""
     far = cnt._slope(lo, hi) * hi
     pts = sorted(((math.log(a), m) for a, m in cnt.points
                   if 0 < a <= hi and math.log(hi / a) <= LOCAL_SLOPE_WINDOW),
