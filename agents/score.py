@@ -45,7 +45,8 @@ __all__ = ["EpisodeScore", "MinimumGrid", "SimulatedMinimum", "Summary", "aggreg
 
 DEFAULT_CACHE_DIR = Path("out") / "cache"
 WITHIN = 0.05  # "within 5 % of the true minimum"
-_CACHE_VERSION = 2  # bump when the way the minimum is computed changes
+_CACHE_VERSION = 3  # bump when the way the minimum is computed changes (3: time-domain
+# fallback where the periodic onset does not converge)
 #: the periodic model's minimum skips grid frequencies below this times w_1
 LOWEST_PERIODIC_RATIO = 0.25
 
@@ -283,7 +284,10 @@ class SimulatedMinimum:
         ``response_minimum(column)``.
     criterion : str
     model : str
-        The model whose onsets these are ("periodic" or "timedomain").
+        The model whose onsets these are ("periodic" or "timedomain"); see ``models``.
+    models : tuple of str
+        Per point, the model that answered: with ``model="periodic"`` the time domain
+        where the periodic onset did not converge (``simulated_minimum``).
     n_simulations : int
         Simulations run (0 when read from the cache).
     wall_time : float
@@ -307,6 +311,7 @@ class SimulatedMinimum:
     key: str = field(compare=True)
     cached: bool = field(default=False, compare=False)
     model: str = "periodic"
+    models: tuple[str, ...] = ()
 
 
 def cache_key(column: Column, *, criterion: str, omega_range: tuple[float, float],
@@ -359,7 +364,15 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
         Progress bar over the frequencies.
     model : {"periodic", "timedomain"}
         Whose onsets: the periodic model's (default; force criterion only) or the time
-        domain's (the check, and the geometric criterion).
+        domain's (the check, and the geometric criterion). With "periodic", a frequency
+        whose periodic onset does not converge is answered by the time domain (as the
+        env's curve model falls back on it): on weakly damped columns the small-amplitude
+        orbit branch can fold before its top force reaches zero (no closed-contact orbit
+        up to the onset), and beyond the fold the column jumps to a large-amplitude
+        motion and separates, below any onset on the branch. Left out, those frequencies
+        made the minimum too high (test column 3, N = 85, beta = 13 m²/s: 0.0214 at the
+        edge of the failing band, 136.3 rad/s, where the time domain separates from
+        0.0182 at 135.7 rad/s).
 
     Returns
     -------
@@ -392,7 +405,8 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
                 gammas=tuple(data["gammas"]), converged=tuple(data["converged"]),
                 theory_omega=data["theory_omega"], theory_gamma=data["theory_gamma"],
                 criterion=data["criterion"], n_simulations=0, wall_time=data["wall_time"],
-                key=key, cached=True, model=data.get("model", model))
+                key=key, cached=True, model=data.get("model", model),
+                models=tuple(data.get("models", ())))
         except (OSError, ValueError, KeyError, TypeError):
             pass  # a damaged cache entry is recomputed and overwritten
     t0 = time.perf_counter()
@@ -411,8 +425,19 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
     kw = {"criterion": criterion, "rtol": grid.rtol, "model": model,
           "max_gamma": max_gamma, "sim_options": opts or None}
     results = critical_curve(column, omegas, progress=progress, **kw)
-    points = {float(r.omega): r for r in results}
-    n_sims = sum(r.n_simulations for r in results)
+    n_sims = 0
+
+    def checked(r):
+        """A periodic onset that did not converge, redone by the time domain."""
+        nonlocal n_sims
+        n_sims += r.n_simulations
+        if r.converged or model != "periodic":
+            return r
+        t = critical_froude(column, float(r.omega), **{**kw, "model": "timedomain"})
+        n_sims += t.n_simulations
+        return t if t.converged else r
+
+    points = {float(r.omega): checked(r) for r in results}
 
     def value(r) -> float:
         return r.gamma if r.converged else math.inf
@@ -424,10 +449,8 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
         a, b = ws[max(i - 1, 0)], ws[min(i + 1, len(ws) - 1)]
         if b > a:
             def f(x: float) -> float:
-                nonlocal n_sims
                 w = math.exp(x)
-                r = critical_froude(column, w, **kw)
-                n_sims += r.n_simulations
+                r = checked(critical_froude(column, w, **kw))
                 points[float(w)] = r
                 return value(r)
 
@@ -442,6 +465,7 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
         omega=best_w, gamma=float(points[best_w].gamma), omegas=tuple(ws),
         gammas=tuple(float(points[w].gamma) for w in ws),
         converged=tuple(bool(points[w].converged) for w in ws),
+        models=tuple(str(points[w].model) for w in ws),
         theory_omega=float(theory.omega), theory_gamma=float(theory.value),
         criterion=criterion, n_simulations=n_sims, wall_time=time.perf_counter() - t0,
         key=key, model=model)

@@ -247,7 +247,11 @@ class _Counter:
             return math.inf, width, (f"the margin is not monotone: the column holds at Gamma = "
                                      f"{lo * gam:.5g} above a separating Gamma = {hi * gam:.5g}")
         m_hi = ms[hi]
-        slope = self._slope(lo, hi)
+        # the local slope where it is smaller (``_local_slope``): the secant alone can
+        # reach runs far above the onset, where the margin dives, and shrink the widening
+        # (N = 10, beta = 10 m²/s, 114 rad/s: an end with margin -3.5e-6 +- 9.7e-5 counted
+        # as separating, and a longer run of it held)
+        slope = min(self._slope(lo, hi), _local_slope(self, lo, hi) / hi)
         lo_eff, hi_eff, why = lo, hi, ""
         e_hi = self.errors.get(hi, 0.0)
         if e_hi >= -m_hi:

@@ -216,3 +216,19 @@ def test_time_domain_onset_is_checked_against_its_step():
     plain = critical_froude(col, 120.0, criterion="force", model="timedomain", rtol=1e-4,
                             check_discretisation=False)
     assert plain.converged and abs(plain.gamma / ref - 1) > 1e-4
+
+
+def test_an_uncertain_bracket_end_is_widened_by_the_margins_local_slope():
+    # N = 10, beta = 10 m²/s, 114.24 rad/s (the orbit branch folds there): the search's run
+    # at Gamma = 0.0257231 ended with margin -3.5e-6 +- 9.7e-5. Widened by the secant to a
+    # run far above the onset (where the margin dives) the bound stayed below rtol and the
+    # search said converged with that run as its separating end. Oracle: the same drive
+    # judged to margin_tol 1e-6 holds (+1.7e-4). The local slope (0.14 per unit ln A0)
+    # widens the bound past rtol instead.
+    col = Column.paper(10).replace(beta=10.0)
+    a_plus = 0.025723128474878617
+    longer = simulate(col, Drive.from_froude(a_plus, 114.24), criterion="force",
+                      margin_tol=1e-6)
+    assert not longer.separated and longer.converged
+    res = critical_froude(col, 114.24, criterion="force", model="timedomain", rtol=1e-3)
+    assert not (res.converged and res.gamma_bracket[1] <= a_plus * (1 + 1e-9)), res

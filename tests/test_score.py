@@ -29,7 +29,7 @@ from agents.score import (
     trials_to_within,
 )
 from analysis.critical import critical_froude
-from shakenv import Column
+from shakenv import Column, Drive, simulate
 from shakenv.models.periodic.orbit import onset_orbit
 
 # A synthetic episode: the known minimum is 0.30; 0.31 is the first separating trial
@@ -152,6 +152,36 @@ def test_periodic_minimum_matches_direct_onsets_and_the_time_domain(tmp_path):
     with pytest.raises(ValueError, match="force criterion only"):
         simulated_minimum(TINY, omega_range=RANGE, criterion="geometric", grid=TINY_GRID,
                           cache_dir=None)
+
+
+def test_periodic_minimum_takes_the_time_domain_where_the_branch_folds(tmp_path):
+    # N = 10, beta = 10 m²/s: at 114.0 rad/s the small-amplitude orbit branch folds before
+    # its top force reaches zero (no closed-contact orbit up to the onset); beyond the fold
+    # the column jumps and separates. There the time domain answers (0.0257, against the
+    # periodic onset 0.0737 at 118.9 rad/s). Oracles: the time-domain search at the
+    # minimum's frequency (its own definition), and a run at its bracket's upper end,
+    # which separates. (Continued in w0 from a neighbour the periodic model can land on
+    # the upper branch's onset instead, so the three frequencies are the range's ends and
+    # midpoint, the first solved fresh.)
+    col = Column.paper(10).replace(beta=10.0)
+    grid = MinimumGrid(n_dense=0, n_second=0, n_coarse=3, rtol=1e-3, refine=False)
+    rng = (114.0, 118.9)
+    m = simulated_minimum(col, omega_range=rng, criterion="force", grid=grid,
+                          cache_dir=tmp_path)
+    i = m.omegas.index(m.omega)
+    assert m.models[i] == "timedomain" and m.converged[i]
+    periodic = [g for g, mdl, ok in zip(m.gammas, m.models, m.converged, strict=True)
+                if mdl == "periodic" and ok]
+    assert periodic and m.gamma < min(periodic)
+    td = critical_froude(col, m.omega, criterion="force", model="timedomain", rtol=1e-3,
+                         max_gamma=6.0)
+    assert td.converged and m.gamma == td.gamma
+    above = simulate(col, Drive.from_froude(td.gamma_bracket[1], m.omega), criterion="force")
+    assert above.separated
+    # the cache keeps which model answered each point
+    again = simulated_minimum(col, omega_range=rng, criterion="force", grid=grid,
+                              cache_dir=tmp_path)
+    assert again.cached and again.models == m.models
 
 
 def test_cache_key_depends_on_what_the_minimum_depends_on():
