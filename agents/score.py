@@ -370,9 +370,11 @@ def simulated_minimum(column: Column, *, omega_range: tuple[float, float] = (5.0
         orbit branch can fold before its top force reaches zero (no closed-contact orbit
         up to the onset), and beyond the fold the column jumps to a large-amplitude
         motion and separates, below any onset on the branch. Left out, those frequencies
-        made the minimum too high (test column 3, N = 85, beta = 13 m²/s: 0.0214 at the
-        edge of the failing band, 136.3 rad/s, where the time domain separates from
-        0.0182 at 135.7 rad/s).
+        made the minimum too high (a validation column, N = 23, beta = 12.6 m²/s: 3.7 %).
+        Where the time domain does not converge either, the frequency counts as +inf
+        (test column 3, N = 85, beta = 13 m²/s: the minimum stays 0.0214 at the edge of
+        the failing band, 136.3 rad/s, while at 135.7 rad/s, off the grid, the time domain
+        certifies 0.0182).
 
     Returns
     -------
