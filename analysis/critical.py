@@ -158,6 +158,13 @@ class _BracketClosed(Exception):
     """Raised inside the root finder once the evaluated points bracket the root to rtol."""
 
 
+#: The margin's local slope at the onset comes from the nearest this many runs up to the
+#: bracket's upper end, within this distance in ln A0 below it (the margin is concave in
+#: ln A0 below the onset: the nearest runs give the smallest slope, the largest error).
+LOCAL_SLOPE_RUNS = 4
+LOCAL_SLOPE_WINDOW = 0.05
+
+
 class _Counter:
     """Evaluates the margin for one search and keeps the bookkeeping.
 
@@ -187,18 +194,16 @@ class _Counter:
         m = float(m)
         if not math.isfinite(m):
             raise ValueError(f"the margin function returned {m!r} at amplitude {amp!r} m")
-        self.n += 1
-        self.sim_time += float(sim_time)
-        self.all_stable &= bool(stable)
+        self.count(sim_time, stable)
         self.points.append((amp, m))
         self.errors[amp] = err if math.isfinite(err) else math.inf
         if self.bar is not None:
-            self.bar.update(1)
             self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.gravity:.5g}")
         return m
 
     def count(self, sim_time: float, stable: bool) -> None:
-        """Book a run that is not a point of the search (the discretisation check)."""
+        """Book a run: its cost, its stability, the progress bar (``margin``'s points, and
+        the discretisation check's run, which is not a point of the search)."""
         self.n += 1
         self.sim_time += float(sim_time)
         self.all_stable &= bool(stable)
@@ -227,6 +232,27 @@ class _Counter:
         slope = (m1 - m2) / (a2 - a1) if a2 > a1 else 0.0
         return slope if slope > 0.0 else (1.0 - m2) / a2
 
+    def local_slope(self, lo: float, hi: float) -> float:
+        """-dm / d ln A0 at the onset: the least-squares slope of the ``LOCAL_SLOPE_RUNS``
+        nearest runs up to the bracket's upper end within ``LOCAL_SLOPE_WINDOW`` below it (two
+        runs at least), or the secant of ``_slope`` if smaller. Beyond the onset the
+        time-domain margin of a separating column dives (the clamped top force), so runs
+        above it would steepen the slope and understate the error: that secant, which reaches
+        the nearest runs whose margins exceed their errors, gave 26 against 0.37 near the
+        onset on N = 10, beta = 30 m²/s, 50 rad/s; at 120 rad/s a fit reaching 0.5 % above
+        the onset gave 0.83, one over the runs 5 % below it 0.34, the nearest four 0.18. The
+        smaller of the fit and the secant is kept."""
+        far = self._slope(lo, hi) * hi
+        pts = sorted(((math.log(a), m) for a, m in self.points
+                      if 0 < a <= hi and math.log(hi / a) <= LOCAL_SLOPE_WINDOW),
+                     reverse=True)[:LOCAL_SLOPE_RUNS]
+        if len({x for x, _ in pts}) >= 2:
+            x, y = np.array(pts).T
+            near = -float(np.polyfit(x, y, 1)[0])
+            if near > 0:
+                return min(near, far)
+        return far
+
     def error_bound(self) -> tuple[float, float, str]:
         """(relative error bound of the threshold, bracket width, what is uncertain).
 
@@ -247,11 +273,11 @@ class _Counter:
             return math.inf, width, (f"the margin is not monotone: the column holds at Gamma = "
                                      f"{lo * gam:.5g} above a separating Gamma = {hi * gam:.5g}")
         m_hi = ms[hi]
-        # the local slope where it is smaller (``_local_slope``): the secant alone can
-        # reach runs far above the onset, where the margin dives, and shrink the widening
-        # (N = 10, beta = 10 m²/s, 114 rad/s: an end with margin -3.5e-6 +- 9.7e-5 counted
-        # as separating, and a longer run of it held)
-        slope = min(self._slope(lo, hi), _local_slope(self, lo, hi) / hi)
+        # the local slope where smaller than the secant (``local_slope``): the secant alone
+        # can reach runs far above the onset, where the margin dives, and shrink the
+        # widening (N = 10, beta = 10 m²/s, 114 rad/s: an end with margin -3.5e-6 +- 9.7e-5
+        # counted as separating, and a longer run of it held)
+        slope = self.local_slope(lo, hi) / hi
         lo_eff, hi_eff, why = lo, hi, ""
         e_hi = self.errors.get(hi, 0.0)
         if e_hi >= -m_hi:
@@ -471,7 +497,7 @@ def _discretisation_error(mdl: Model, cnt: _Counter, answers: dict, column: Colu
     The end of the closed bracket nearest the onset (smallest |margin|) is evaluated again
     by ``mdl.refined`` (the time-domain model: half the step). The margins' change beyond
     the two runs' margin errors, times ``DISCRETISATION_FACTOR``, is the coarse margin's
-    discretisation error; over the margin's local slope in ln A0 (``_local_slope``) it is
+    discretisation error; over the margin's local slope in ln A0 (``_Counter.local_slope``) it is
     the error of Gamma_c. The time-domain error bound otherwise counts the transient
     only: on N = 10, beta = 30 m²/s, 120 rad/s (the margin falls only 0.16 per unit
     ln Gamma there) a search at rtol 1e-4 said converged 1.6e-4 below the periodic
@@ -495,40 +521,11 @@ def _discretisation_error(mdl: Model, cnt: _Counter, answers: dict, column: Colu
                                 f"converge: {ans.message}")
     change = abs(ans.margin - coarse.margin)
     excess = max(0.0, change - coarse.error_bound - ans.error_bound)
-    slope = _local_slope(cnt, lo, hi)
+    slope = cnt.local_slope(lo, hi)
     disc = DISCRETISATION_FACTOR * excess / slope if slope > 0 else math.inf
     note = (f"refined ({fine!r}), the margin at Gamma = {gam:.6g} moved by {change:.2g} "
             f"(margin errors {coarse.error_bound:.2g}, {ans.error_bound:.2g})")
     return disc, fine, note
-
-
-#: The margin's local slope at the onset comes from the nearest this many runs up to the
-#: bracket's upper end, within this distance in ln A0 below it (the margin is concave in
-#: ln A0 below the onset: the nearest runs give the smallest slope, the largest error).
-LOCAL_SLOPE_RUNS = 4
-LOCAL_SLOPE_WINDOW = 0.05
-
-
-def _local_slope(cnt: _Counter, lo: float, hi: float) -> float:
-    """-dm / d ln A0 at the onset: the least-squares slope of the ``LOCAL_SLOPE_RUNS``
-    nearest runs up to the bracket's upper end within ``LOCAL_SLOPE_WINDOW`` below it (two
-    runs at least), or the secant of ``_Counter._slope`` if smaller. Beyond the onset the
-    time-domain margin of a separating column dives (the clamped top force), so runs
-    above it would steepen the slope and understate the error: that secant, which reaches
-    the nearest runs whose margins exceed their errors, gave 26 against 0.37 near the
-    onset on N = 10, beta = 30 m²/s, 50 rad/s; at 120 rad/s a fit reaching 0.5 % above
-    the onset gave 0.83, one over the runs 5 % below it 0.34, the nearest four 0.18. The
-    smaller of the fit and the secant is kept."""
-    far = cnt._slope(lo, hi) * hi
-    pts = sorted(((math.log(a), m) for a, m in cnt.points
-                  if 0 < a <= hi and math.log(hi / a) <= LOCAL_SLOPE_WINDOW),
-                 reverse=True)[:LOCAL_SLOPE_RUNS]
-    if len({x for x, _ in pts}) >= 2:
-        x, y = np.array(pts).T
-        near = -float(np.polyfit(x, y, 1)[0])
-        if near > 0:
-            return min(near, far)
-    return far
 
 
 def _refined_search(fine: Model, cnt: _Counter, column: Column, omega: float, *,
@@ -542,16 +539,17 @@ def _refined_search(fine: Model, cnt: _Counter, column: Column, omega: float, *,
     gam = omega**2 / column.gravity
     grow = 2.0 * width
     near = (max(lo, 0.0) * gam * max(0.0, 1.0 - grow), hi * gam * (1.0 + grow))
-    sub = _search(fine, column, omega, rtol=rtol, criterion=criterion, search=search,
-                  progress=progress, max_gamma=max_gamma, bracket=near, t0=t0,
-                  refinements=refinements - 1)
+    def again(bracket):
+        return _search(fine, column, omega, rtol=rtol, criterion=criterion, search=search,
+                       progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0,
+                       refinements=refinements - 1)
+
+    sub = again(near)
     n_extra, t_extra = cnt.n, cnt.sim_time
     if not math.isfinite(sub.error_bound) and "holds no sign change" in sub.message:
         n_extra += sub.n_simulations
         t_extra += sub.simulated_time
-        sub = _search(fine, column, omega, rtol=rtol, criterion=criterion, search=search,
-                      progress=progress, max_gamma=max_gamma, bracket=None, t0=t0,
-                      refinements=refinements - 1)
+        sub = again(None)
     return replace(sub, n_simulations=sub.n_simulations + n_extra,
                    n_evaluations=sub.n_evaluations + n_extra,
                    simulated_time=sub.simulated_time + t_extra,
