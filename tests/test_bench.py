@@ -64,3 +64,19 @@ def test_bench_periodic_quick(tmp_path):
     assert float(td[3]) <= 3e-5
     # the quick curve: 40 frequencies over 40-400 rad/s, every onset converged
     assert re.search(r"40 frequencies .* 40/40 converged", report), report
+
+
+def test_step_check_grid_quick_holds_its_claim():
+    # python -m tooling.step_check --quick: the N = 10 rows. Oracle: the periodic onset at
+    # rtol 1e-7 in each row. Checked, no search that says converged is off by more than
+    # rtol; unchecked, two are (beta = 30 at 50 and 120 rad/s), which is why the check
+    # exists (if the integrator's error shrinks, the second assertion may go)
+    from tooling.step_check import grid_table
+
+    rows = grid_table(quick=True)[2:]
+    assert len(rows) == 9
+    flag = "off by more than rtol"
+    checked = [r.split("|")[10:15] for r in rows]
+    unchecked = [r.split("|")[5:10] for r in rows]
+    assert not any(flag in "|".join(c) for c in checked)
+    assert sum(flag in "|".join(c) for c in unchecked) == 2
