@@ -59,6 +59,12 @@ MARGIN_TOL_PER_RTOL = 0.1
 #: of order p has 2^p / (2^p - 1) times the change: 4/3 for the second-order integrators
 #: of the time-domain model; 2 holds down to order 1 (a user's model).
 DISCRETISATION_FACTOR = 2.0
+#: A margin change across a closed bracket beyond the runs' errors larger than both this
+#: (margin units) and JUMP_FACTOR times the local slope's prediction is a jump, not a
+#: crossing (``_start_dependence``). Above the onset the time-domain margin dives 4-70x
+#: more steeply than below it (``_Counter.local_slope``): 1000 leaves room for that.
+JUMP_MIN = 0.05
+JUMP_FACTOR = 1000.0
 #: Halvings of the step a search makes at most when that error alone exceeds rtol (each
 #: doubles the cost of a run); beyond them the search says so (converged=False).
 MAX_REFINEMENTS = 3
@@ -243,15 +249,19 @@ class _Counter:
         the onset gave 0.83, one over the runs 5 % below it 0.34, the nearest four 0.18. The
         smaller of the fit and the secant is kept."""
         far = self._slope(lo, hi) * hi
+        near = self.fitted_slope(hi)
+        return min(near, far) if near > 0 else far
+
+    def fitted_slope(self, upper: float) -> float:
+        """-dm / d ln A0 by least squares over the ``LOCAL_SLOPE_RUNS`` nearest runs at or
+        below ``upper`` within ``LOCAL_SLOPE_WINDOW`` of it (NaN with fewer than two)."""
         pts = sorted(((math.log(a), m) for a, m in self.points
-                      if 0 < a <= hi and math.log(hi / a) <= LOCAL_SLOPE_WINDOW),
+                      if 0 < a <= upper and math.log(upper / a) <= LOCAL_SLOPE_WINDOW),
                      reverse=True)[:LOCAL_SLOPE_RUNS]
-        if len({x for x, _ in pts}) >= 2:
-            x, y = np.array(pts).T
-            near = -float(np.polyfit(x, y, 1)[0])
-            if near > 0:
-                return min(near, far)
-        return far
+        if len({x for x, _ in pts}) < 2:
+            return math.nan
+        x, y = np.array(pts).T
+        return -float(np.polyfit(x, y, 1)[0])
 
     def error_bound(self) -> tuple[float, float, str]:
         """(relative error bound of the threshold, bracket width, what is uncertain).
@@ -451,7 +461,10 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             root = min(max(root, lo), hi)
         bound, width, why = cnt.error_bound()
         disc, fine, disc_note = 0.0, None, ""
-        if bound < rtol and cnt.all_stable and refinements >= 0:
+        start_note = ""
+        if bound < rtol and cnt.all_stable:
+            start_note = _start_dependence(mdl, cnt, answers, column, omega, criterion)
+        if bound < rtol and cnt.all_stable and refinements >= 0 and not start_note:
             disc, fine, disc_note = _discretisation_error(mdl, cnt, answers, column, omega,
                                                           criterion)
     finally:
@@ -464,11 +477,13 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                                t0=t0, refinements=refinements, width=width + disc,
                                note=disc_note)
     plain, bound = bound, bound + disc
-    converged = bool(bound < rtol and cnt.all_stable)
+    converged = bool(bound < rtol and cnt.all_stable and not start_note)
     if converged:
         msg = "converged"
     elif not cnt.all_stable:
         msg = "an unstable run"
+    elif start_note:
+        msg = f"not converged: {start_note}"
     elif disc > 0 and plain < rtol:
         msg = (f"not converged: the discretisation error {disc:.2g} of Gamma_c (the "
                f"bracket's {plain:.2g}) misses rtol {rtol:g}: {disc_note}")
@@ -489,43 +504,103 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                           discretisation_error=disc)
 
 
+def _start_dependence(mdl: Model, cnt: _Counter, answers: dict, column: Column,
+                      omega: float, criterion: str) -> str:
+    """Why the closed bracket's verdict depends on the runs' start ("" where it does not
+    or cannot be checked).
+
+    A margin that crosses zero continuously changes across the bracket by about its local
+    slope times the bracket's width. Where it instead jumps (by more than ``JUMP_MIN`` and
+    ``JUMP_FACTOR`` times that, beyond the two runs' margin errors) the separating run
+    has reached another state, and the separating end is run again from the state the
+    holding end's run settled in (``mdl.restarted``), as a slow ramp of the drive would
+    reach it. If the column then holds, the onset found depends on the start: on a
+    weakly damped column (N = 6, L = 0.355 m, kappa = 1.22e5 m²/s², beta = 19 m²/s,
+    62.5 rad/s) the runs from the linear steady state hold up to Gamma = 0.870 (margin
+    +0.0215) and separate from 0.872 on (margin -3.8, a bouncing state), while from the
+    orbit (stable, Floquet multiplier 0.67, every contact loaded by 2 % of its static
+    force) and from rest the column holds up to the orbit's onset at 0.8887. Where the
+    column separates from the ramped state too, the branch it was on ends inside the
+    bracket (a subcritical onset) and the claim stands.
+    """
+    lo, hi = cnt.bracket()
+    if not (lo > 0 and hi in answers and lo in answers):
+        return ""
+    ms = dict(cnt.points)
+    e_lo, e_hi = cnt.errors.get(lo, 0.0), cnt.errors.get(hi, 0.0)
+    # the slope below the bracket, from the holding runs only (``local_slope`` may reach
+    # the separating end, whose jump would hide itself), at least the secant from A0 = 0
+    fit = cnt.fitted_slope(lo)
+    slope = max(1.0 - ms[lo], fit) if fit > 0 else 1.0 - ms[lo]
+    smooth = slope * math.log(hi / lo)
+    jump = ms[lo] - ms[hi] - e_lo - e_hi
+    if not jump > max(JUMP_MIN, JUMP_FACTOR * smooth):
+        return ""
+    alt = mdl.restarted(answers[lo])
+    if alt is None:
+        return ""
+    ans = alt.evaluate(column, Drive(hi, omega), criterion)
+    cnt.count(ans.cost, ans.stable)
+    g_lo, g_hi = (a * omega**2 / column.gravity for a in (lo, hi))
+    if ans.stable and ans.margin > ans.error_bound:
+        return (f"the margin jumps from {ms[lo]:+.3g} at Gamma = {g_lo:.6g} to {ms[hi]:+.3g} "
+                f"at {g_hi:.6g}, and started from the state the run at {g_lo:.6g} settled "
+                f"in (a slow ramp) the column holds at {g_hi:.6g} (margin {ans.margin:+.3g} "
+                f"+- {ans.error_bound:.2g}): the separated state was reached from the runs' "
+                f"start and coexists with a holding one, so this onset depends on the start "
+                f"(the periodic model answers for the small-amplitude orbit)")
+    return ""
+
+
 def _discretisation_error(mdl: Model, cnt: _Counter, answers: dict, column: Column,
                           omega: float, criterion: str) -> tuple[float, Model | None, str]:
     """(relative error of Gamma_c from the model's discretisation, the refined model or
     None, what was measured).
 
-    The end of the closed bracket nearest the onset (smallest |margin|) is evaluated again
-    by ``mdl.refined`` (the time-domain model: half the step). The margins' change beyond
-    the two runs' margin errors, times ``DISCRETISATION_FACTOR``, is the coarse margin's
-    discretisation error; over the margin's local slope in ln A0 (``_Counter.local_slope``) it is
-    the error of Gamma_c. The time-domain error bound otherwise counts the transient
-    only: on N = 10, beta = 30 m²/s, 120 rad/s (the margin falls only 0.16 per unit
-    ln Gamma there) a search at rtol 1e-4 said converged 1.6e-4 below the periodic
-    model's onset; with one halving it came within 4.8e-5.
+    Both ends of the closed bracket are evaluated again by ``mdl.refined`` (the
+    time-domain model: half the step). At each, the margins' change beyond the two runs'
+    margin errors, times ``DISCRETISATION_FACTOR``, is the coarse margin's discretisation
+    error; over the margin's local slope in ln A0 (``_Counter.local_slope``) it is the
+    error of Gamma_c; the larger of the two is returned. The time-domain error bound
+    otherwise counts the transient only: on N = 10, beta = 30 m²/s, 120 rad/s (the margin
+    falls only 0.16 per unit ln Gamma there) a search at rtol 1e-4 said converged 1.6e-4
+    below the periodic model's onset; with one halving it came within 4.8e-5.
+
+    Both ends, because the step error need not be smooth in Gamma: on an overdamped column
+    (N = 24, L = 0.056 m, kappa = 7091 m²/s², beta = 317 m²/s, 131.5 rad/s) the upper
+    contacts all unload together near Gamma = 1, the implicit (imex) step at dt lambda ~
+    500 lets one of them dip below zero for a step (clamped) at some drives and not at
+    others, and the top
+    force margin at the default step jumps by up to 1e-2 between Gamma's 1e-4 apart
+    (+4.15e-4 at 0.9966, correct to 3e-6; -2.09e-4 at 0.9968, where the orbit and dt / 8
+    give +2.175e-4). Checking only the end nearest the onset (the holding one, clean)
+    passed a search 4.2e-4 below the periodic onset with a bound of 9.5e-5.
     """
     lo, hi = cnt.bracket()
-    ms = dict(cnt.points)
     ends = [a for a in (lo, hi) if a in answers]
     if not ends:
         return 0.0, None, ""
-    a = min(ends, key=lambda x: abs(ms[x]))
-    coarse = answers[a]
-    fine = mdl.refined(coarse)
-    if fine is None:
-        return 0.0, None, ""
-    ans = fine.evaluate(column, Drive(a, omega), criterion)
-    cnt.count(ans.cost, ans.stable)
-    gam = a * omega**2 / column.gravity
-    if not (ans.stable and math.isfinite(ans.margin) and math.isfinite(ans.error_bound)):
-        return math.inf, fine, (f"refined ({fine!r}), the run at Gamma = {gam:.6g} did not "
-                                f"converge: {ans.message}")
-    change = abs(ans.margin - coarse.margin)
-    excess = max(0.0, change - coarse.error_bound - ans.error_bound)
     slope = cnt.local_slope(lo, hi)
-    disc = DISCRETISATION_FACTOR * excess / slope if slope > 0 else math.inf
-    note = (f"refined ({fine!r}), the margin at Gamma = {gam:.6g} moved by {change:.2g} "
-            f"(margin errors {coarse.error_bound:.2g}, {ans.error_bound:.2g})")
-    return disc, fine, note
+    worst: tuple[float, Model | None, str] = (0.0, None, "")
+    for a in ends:
+        coarse = answers[a]
+        fine = mdl.refined(coarse)
+        if fine is None:
+            return 0.0, None, ""
+        ans = fine.evaluate(column, Drive(a, omega), criterion)
+        cnt.count(ans.cost, ans.stable)
+        gam = a * omega**2 / column.gravity
+        if not (ans.stable and math.isfinite(ans.margin) and math.isfinite(ans.error_bound)):
+            return math.inf, fine, (f"refined ({fine!r}), the run at Gamma = {gam:.6g} did "
+                                    f"not converge: {ans.message}")
+        change = abs(ans.margin - coarse.margin)
+        excess = max(0.0, change - coarse.error_bound - ans.error_bound)
+        disc = DISCRETISATION_FACTOR * excess / slope if slope > 0 else math.inf
+        if worst[1] is None or disc > worst[0]:
+            worst = (disc, fine, f"refined ({fine!r}), the margin at Gamma = {gam:.6g} "
+                                 f"moved by {change:.2g} (margin errors "
+                                 f"{coarse.error_bound:.2g}, {ans.error_bound:.2g})")
+    return worst
 
 
 def _refined_search(fine: Model, cnt: _Counter, column: Column, omega: float, *,

@@ -16,6 +16,7 @@ from analysis.critical import (
 )
 from shakenv import Column, Drive, linear_response, simulate
 from shakenv.models.continuum import inverse_response
+from shakenv.models.periodic.orbit import onset_orbit
 from shakenv.models.timedomain.simulate import plan_simulation
 
 PAPER = Column.paper()
@@ -204,8 +205,6 @@ def test_time_domain_onset_is_checked_against_its_step():
     # (0.16 per unit ln Gamma) turns into 1.6e-4 of Gamma_c: more than rtol 1e-4, with the
     # transient converged. Oracle: the periodic model's onset (an independent method on the
     # same equations) at rtol 1e-7.
-    from shakenv.models.periodic.orbit import onset_orbit
-
     col = Column(n_beads=10, beta=30.0)
     ref = onset_orbit(col, 120.0, rtol=1e-7).gamma
     res = critical_froude(col, 120.0, criterion="force", model="timedomain", rtol=1e-4)
@@ -232,3 +231,41 @@ def test_an_uncertain_bracket_end_is_widened_by_the_margins_local_slope():
     assert not longer.separated and longer.converged
     res = critical_froude(col, 114.24, criterion="force", model="timedomain", rtol=1e-3)
     assert not (res.converged and res.gamma_bracket[1] <= a_plus * (1 + 1e-9)), res
+
+
+def test_both_bracket_ends_are_checked_against_the_step():
+    # Overdamped column (beta = 317 m²/s, imex at dt lambda ~ 500): near Gamma = 1 the
+    # upper contacts unload together and the top force margin at the default step is off
+    # by up to 1e-2 at some drives and correct at others 1e-4 apart in Gamma (0.9966:
+    # +4.15e-4, right; 0.9968: -2.09e-4 against +2.175e-4). The old check re-ran only the
+    # end nearest the onset (the clean holding one) and claimed 0.99660 at rtol 1e-4,
+    # 4.2e-4 below the onset. Oracle: the periodic onset at rtol 1e-8 (an independent
+    # method; a verlet run at dt = 4.7e-8 s gives its margin at 0.9968 to 1e-11).
+    col = Column(n_beads=24, length=0.056109, kappa=7091.02, beta=317.095)
+    w = 131.5138
+    ref = onset_orbit(col, w, rtol=1e-8).gamma
+    res = critical_froude(col, w, criterion="force", model="timedomain", rtol=1e-4)
+    assert res.converged, res.message
+    err = abs(res.gamma / ref - 1)
+    assert err < 1e-4 and err <= res.error_bound, (err, res.error_bound, res.message)
+
+
+def test_a_margin_that_jumps_across_the_bracket_is_checked_against_a_slow_ramp():
+    # Weakly damped column (N = 6, beta = 19 m²/s, 62.5 rad/s): from the linear steady
+    # state the runs hold up to Gamma = 0.8719 (margin +0.019) and land on a bouncing,
+    # separated state just above it (margin -3.8), while the orbit there is stable
+    # (Floquet 0.67), all its contacts loaded, and its top force reaches zero only at
+    # 0.8887. The search used to claim 0.8717 at rtol 1e-4 (bound 5e-5). Oracles: the
+    # periodic onset, and runs above the search's bracket from the orbit and from rest
+    # (the paper's ramp), which hold.
+    col = Column(n_beads=6, length=0.355076, kappa=122466.8, beta=18.9975)
+    w = 62.46998
+    on = onset_orbit(col, w, rtol=1e-4)
+    assert on.converged and on.orbit.stable and on.gamma == pytest.approx(0.8887, abs=2e-4)
+    res = critical_froude(col, w, criterion="force", model="timedomain", rtol=1e-4)
+    assert not res.converged and "depends on the start" in res.message, res.message
+    g_hi = res.gamma_bracket[1]
+    assert g_hi < on.gamma
+    for start in ("periodic", "rest"):
+        run = simulate(col, Drive.from_froude(g_hi * 1.001, w), criterion="force", start=start)
+        assert run.start == start and run.converged and not run.separated, (start, run)

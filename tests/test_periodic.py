@@ -155,6 +155,39 @@ def test_auto_harmonics_meet_rtol_against_a_refined_reference():
             assert r.error_bound <= rtol
 
 
+def test_an_unresolved_first_level_does_not_lose_the_orbit():
+    # N = 6, beta = 19 m²/s, 62.5 rad/s, Gamma = 0.87285 (all contacts loaded, top force
+    # 1.8 % of its static value): Newton at H = 20 fails at the drive from every start a
+    # continuation in amplitude reaches (it crept to 98.4 % of A0), and the model said "no
+    # closed-contact orbit" while at H = 60 the orbit exists and is stable (its neighbours
+    # at Gamma = 0.872 and 0.875 were found). Oracle: a time-domain run from rest at a
+    # quarter of its step (the default step's margin is 5e-4 off here).
+    col = Column(n_beads=6, length=0.355076, kappa=122466.8, beta=18.9975)
+    d = Drive.from_froude(0.87285, 62.46998)
+    o = periodic_orbit(col, d, rtol=1e-4)
+    assert o.found and o.converged and o.stable, o.message
+    r0 = simulate(col, d, criterion="force", start="rest")
+    r = simulate(col, d, criterion="force", start="rest", dt=r0.dt / 4, method=r0.method)
+    assert r.converged and not r.separated
+    # the quarter step's own error is ~1/16 of the default step's 5e-4
+    assert o.margin_force == pytest.approx(r.margin, abs=1e-4)
+
+
+def test_a_bumpy_spectrum_does_not_shrink_the_onset_error_estimate():
+    # N = 13, beta = 45 m²/s, 189.6 rad/s: the onset's errors at H = 24, 27, 30 are
+    # -3.5e-6, -6.3e-5, +1.7e-5 (harmonics near the column's modes). The levels H = 8
+    # (unresolved, rho = 1), 16, 27 used to carry the last difference (8.5e-5) forward by
+    # its ratio to the first (1.8e-2) and accept H = 27 with a bound of 1.3e-5. Oracle:
+    # the onset at rtol 1e-7 (its bound, 3e-8, is 1/300 of the smallest rtol below).
+    col = Column(n_beads=13, length=0.519739, kappa=159375.1, beta=44.5955)
+    ref = onset_orbit(col, 189.6113, rtol=1e-7, stability=False)
+    assert ref.converged and ref.error_bound < 1e-7
+    for rtol in (1e-4, 1e-5):
+        r = onset_orbit(col, 189.6113, rtol=rtol, stability=False)
+        err = abs(r.gamma / ref.gamma - 1)
+        assert r.converged and err <= rtol and err <= r.error_bound, (rtol, err, r)
+
+
 # ------------------------------------------------------------------ onset
 # The time-domain reference runs with a transient of 12 e-folds of the slowest decay of
 # the damped linear column (weakly damped columns need seconds: the default transient of

@@ -162,9 +162,12 @@ def test_periodic_minimum_takes_the_time_domain_where_the_branch_folds(tmp_path)
     # minimum's frequency (its own definition), and a run at its bracket's upper end,
     # which separates. (Continued in w0 from a neighbour the periodic model can land on
     # the upper branch's onset instead, so the three frequencies are the range's ends and
-    # midpoint, the first solved fresh.)
+    # midpoint, the first solved fresh.) At rtol 1e-2: at 1e-3 the time-domain search at
+    # 114 rad/s does not converge (its step check re-runs both bracket ends, the upper
+    # end's margin moves by 1.3e-3 when the step is halved, and near the fold the refined
+    # runs hold only within margin errors of ~1e-4).
     col = Column.paper(10).replace(beta=10.0)
-    grid = MinimumGrid(n_dense=0, n_second=0, n_coarse=3, rtol=1e-3, refine=False)
+    grid = MinimumGrid(n_dense=0, n_second=0, n_coarse=3, rtol=1e-2, refine=False)
     rng = (114.0, 118.9)
     m = simulated_minimum(col, omega_range=rng, criterion="force", grid=grid,
                           cache_dir=tmp_path)
@@ -173,7 +176,7 @@ def test_periodic_minimum_takes_the_time_domain_where_the_branch_folds(tmp_path)
     periodic = [g for g, mdl, ok in zip(m.gammas, m.models, m.converged, strict=True)
                 if mdl == "periodic" and ok]
     assert periodic and m.gamma < min(periodic)
-    td = critical_froude(col, m.omega, criterion="force", model="timedomain", rtol=1e-3,
+    td = critical_froude(col, m.omega, criterion="force", model="timedomain", rtol=1e-2,
                          max_gamma=6.0)
     assert td.converged and m.gamma == td.gamma
     above = simulate(col, Drive.from_froude(td.gamma_bracket[1], m.omega), criterion="force")

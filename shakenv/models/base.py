@@ -212,10 +212,22 @@ class Model:
         ``answer`` (the time-domain model: the step halved), or None (the default: no
         discretisation to refine, or none the search can check).
 
-        A search on ``evaluate``'s margin (``analysis.critical``) evaluates the end of its
-        closed bracket nearest the onset again with the refined model and counts the
-        change of the margin beyond the two runs' own margin errors in its error bound:
-        a ``converged`` onset then no longer moves when the step is refined.
+        A search on ``evaluate``'s margin (``analysis.critical``) evaluates both ends of
+        its closed bracket again with the refined model and counts the change of the
+        margin beyond the two runs' own margin errors in its error bound: a ``converged``
+        onset then no longer moves when the step is refined.
+        """
+        return None
+
+    def restarted(self, answer: Answer) -> Model | None:
+        """This model with its runs started from the state the run behind ``answer``
+        ended in (the time-domain model: its ``final_state``), or None (the default: the
+        answer does not depend on a starting state).
+
+        Where the margin of a search jumps across its closed bracket (the separating run
+        reached another state), the search runs the separating end again from the holding
+        end's steady state, as a slow ramp of the drive would: if the column then holds,
+        the verdict depends on the start and the onset is not claimed converged.
         """
         return None
 

@@ -233,6 +233,7 @@ class _Solver:
         self.sol = np.empty((2, n, m))
         self.weights = np.empty(m)
         self.factorizations = 0
+        self.reached: tuple | None = None  # set by a failed _continue
         self.chord_solves = 0
 
     def state(self, w: np.ndarray, amp: float) -> float:
@@ -401,21 +402,30 @@ def _linear_guess(column: Column, omega: float, amp: float, m: int) -> np.ndarra
     return np.ascontiguousarray(np.real(amp * wk[:, None] * np.exp(1j * tau)[None, :]))
 
 
-def _continue(solver: _Solver, amp: float, w_guess: np.ndarray | None):
-    """Orbit at amp: Newton from the guess, else continuation in amplitude from rest.
+def _continue(solver: _Solver, amp: float, w_guess: np.ndarray | None,
+              start: tuple[float, np.ndarray, np.ndarray] | None = None):
+    """Orbit at amp: Newton from the guess, else continuation in amplitude from rest (or
+    from ``start`` = (A0, orbit, dw/dA0) below amp, on this solver's grid).
 
-    Returns (w or None, Newton iterations, continuation steps, message, dw/dA0).
+    Returns (w or None, Newton iterations, continuation steps, message, dw/dA0). On
+    failure ``solver.reached`` holds the last (A0, orbit, dw/dA0) the continuation
+    solved (A0 = 0: none).
     """
     col, omega, m = solver.column, solver.omega, solver.m
-    guess = w_guess if w_guess is not None else _linear_guess(col, omega, amp, m)
+    if start is not None:
+        a_ok, w_ok, sens_ok = start
+        guess = np.ascontiguousarray(w_ok + (amp - a_ok) * sens_ok)
+    else:
+        guess = w_guess if w_guess is not None else _linear_guess(col, omega, amp, m)
     w, its, why, sens = solver.newton(guess, amp)
     if w is not None:
         return w, its, 0, why, sens
     total = its
-    a_ok = 0.0
-    w_ok = np.zeros_like(guess)
-    sens_ok = _linear_guess(col, omega, 1.0, m)  # dw/dA0 at rest
-    step = 0.5 * amp
+    if start is None:
+        a_ok = 0.0
+        w_ok = np.zeros_like(guess)
+        sens_ok = _linear_guess(col, omega, 1.0, m)  # dw/dA0 at rest
+    step = 0.5 * (amp - a_ok)
     steps = 0
     while steps < MAX_CONTINUATION_STEPS:
         a_try = min(a_ok + step, amp)
@@ -432,6 +442,7 @@ def _continue(solver: _Solver, amp: float, w_guess: np.ndarray | None):
         if a_ok >= amp:
             return w_ok, total, steps, "converged (continuation in amplitude)", sens_ok
         step = min(2.0 * step, amp - a_ok)
+    solver.reached = (a_ok, w_ok, sens_ok)
     return None, total, steps, (f"no closed-contact orbit found (continuation in amplitude "
                                 f"reached A0 = {a_ok:.4g} m of {amp:.4g} m)"), None
 
@@ -607,6 +618,9 @@ def _resample(w: np.ndarray, m_new: int) -> np.ndarray:
 #: the spectrum bumpy; and at w0 = 50 rad/s on the paper's column a resonance just above H
 #: hid from it entirely (docs/physics.md, the periodic-orbit model). Hence two levels.)
 SINGLE_LEVEL_SAFETY = 100.0
+#: A level's spectrum counts as resolved when its fitted geometric decay is below this
+#: (the tail estimate's own test, ``_tail``).
+RESOLVED_RHO = 0.9
 
 
 def _next_harmonics(h: int, predicted: int) -> int:
@@ -626,9 +640,17 @@ class _Levels:
       the newest tail times the largest such ratio (at least 1);
     * the difference to the previous level, |value - value_prev|, carried forward by the
       observed convergence rate |d_k / d_(k-1)| of the successive differences once three
-      levels exist (the plain difference before: a fitted spectral decay can hide a
+      levels exist and the two behind d_(k-1) resolved their spectra (fitted decay rho
+      < RESOLVED_RHO; the plain difference otherwise: a fitted spectral decay can hide a
       resonance of the column just above H, e.g. at w0 = 50 rad/s on the paper's column,
-      where the harmonics 11 and 15 meet its third and fourth modes).
+      where the harmonics 11 and 15 meet its third and fourth modes). A rate measured
+      from an unresolved level is no rate: on N = 13, L = 0.52 m, kappa = 1.6e5 m²/s²,
+      beta = 45 m²/s, 189.6 rad/s the levels H = 8 (rho = 1), 16, 27 gave d = 1.8e-2
+      then 8.5e-5, and carrying the second by their ratio (4e-7) accepted H = 27 at
+      rtol 1e-4 with an estimate of 1.3e-5 where the error was 6.3e-5 (the errors at
+      H = 24, 27, 30 are -3.5e-6, -6.3e-5, +1.7e-5: a bumpy spectrum); at rtol 1e-5
+      the levels 16, 32 (rho = 0.91), 64 accepted H = 64 at 7.9e-7 against an error of
+      2.3e-6, now at the plain difference 6.6e-6.
 
     A first level is accepted alone only if its tail is below rtol / SINGLE_LEVEL_SAFETY,
     or, continuing from a neighbouring scene (``prior``: the calibration ratio and the H
@@ -638,7 +660,7 @@ class _Levels:
 
     def __init__(self, rtol: float, prior: tuple[float, int] | None = None):
         self.rtol = rtol
-        self.history: list[tuple[float, float, int]] = []  # (value, tail, H)
+        self.history: list[tuple[float, float, int, float]] = []  # (value, tail, H, rho)
         self.prior = prior
         self.calibration = math.nan  # the ratio behind the last accepted estimate
 
@@ -646,25 +668,27 @@ class _Levels:
         """Record a level; returns (accept, error estimate)."""
         est = tail.estimate
         if not self.history:
-            self.history.append((value, est, tail.harmonics))
+            self.history.append((value, est, tail.harmonics, tail.rho))
             if self.prior is not None and tail.harmonics >= self.prior[1]:
                 ratio = max(1.0, self.prior[0])
                 self.calibration = ratio
                 return est * ratio <= self.rtol, est * ratio
             return est <= self.rtol / SINGLE_LEVEL_SAFETY, est
         ratio = 1.0
-        for v, t, _ in self.history:
+        for v, t, _, _ in self.history:
             if t > 0 and math.isfinite(t):
                 ratio = max(ratio, abs(value - v) / t)
         if self.prior is not None:
             ratio = max(ratio, self.prior[0])
         d = abs(value - self.history[-1][0])
         carried = d
-        if len(self.history) >= 2:
+        resolved = len(self.history) >= 2 and max(self.history[-2][3],
+                                                   self.history[-1][3]) < RESOLVED_RHO
+        if resolved:
             d_prev = abs(self.history[-1][0] - self.history[-2][0])
             if d_prev > 0:
                 carried = d * min(1.0, d / d_prev)
-        self.history.append((value, est, tail.harmonics))
+        self.history.append((value, est, tail.harmonics, tail.rho))
         self.calibration = ratio
         err = max(est * ratio, carried)
         return err <= self.rtol, err
@@ -683,17 +707,30 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
         h = max(h, (w_guess.shape[1] - 1) // 2)
     its = steps = 0
     guess = w_guess
+    start = None
     levels = _Levels(rtol)
     while True:
         m = 2 * h + 1
         solver = _Solver(column, omega, m)
         if guess is not None and guess.shape[1] != m:
             guess = _resample(guess, m)
-        w, i, st, why, sens = _continue(solver, amp, guess)
+        w, i, st, why, sens = _continue(solver, amp, guess, start)
         its += i
         steps += st
+        start = None
         if w is None:
-            return None, None, why
+            start = _unresolved_reach(solver, rtol) if auto and h < MAX_HARMONICS else None
+            if start is None:
+                return None, None, why
+            # the last orbit the continuation reached is not resolved at this H: the
+            # truncated problem may lose its orbit where the column keeps it; go on from
+            # there one level up
+            h = _next_harmonics(h, start[3])
+            m = 2 * h + 1
+            start = tuple(_resample(x, m) if isinstance(x, np.ndarray) else x
+                          for x in start[:3])
+            guess = None
+            continue
         sol = _Solution(solver, w, amp, its, steps, why, sens)
         meas = _measure(sol)
         if not auto:
@@ -707,6 +744,21 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
                                f"largest H = {MAX_HARMONICS}")
         h = _next_harmonics(h, meas["tail"].harmonics_for(rtol))
         guess = w
+
+
+def _unresolved_reach(solver: _Solver, rtol: float):
+    """(A0, orbit, dw/dA0, H wanted) of the last orbit a failed continuation reached if its
+    spectral tail misses rtol (the failure may be the truncation's), else None."""
+    reached = solver.reached
+    if reached is None or not reached[0] > 0:
+        return None
+    a_ok, w_ok, sens_ok = reached
+    solver.state(w_ok, a_ok)
+    est, rho, top = PK.worst_tail(*_tail_signals(solver), STRAIN_WEIGHT)
+    tail = _Tail(float(est), float(rho), float(top), (solver.m - 1) // 2)
+    if not tail.estimate > rtol:
+        return None
+    return a_ok, w_ok, sens_ok, tail.harmonics_for(rtol)
 
 
 def _check_workspace(n: int, m: int) -> None:

@@ -43,6 +43,8 @@ class TimeDomainModel(Model):
     #: margin has converged, well before it: measured wall time over the estimate without
     #: this factor, 0.03-0.07 (force search, rtol 1e-3, paper's column, 15-120 rad/s)
     BUDGET_USED = 0.06
+    #: the initial state of every run (``restarted``), None: the ``start`` option's
+    _state: tuple | None = None
 
     def check_options(self, options):
         from shakenv.models.timedomain.simulate import check_options
@@ -56,7 +58,8 @@ class TimeDomainModel(Model):
 
     def evaluate(self, column: Column, drive: Drive, criterion: str = "force") -> Answer:
         check_criterion(criterion)
-        res = simulate(column, drive, criterion=criterion, **self.sim_options())
+        res = simulate(column, drive, criterion=criterion, state=self._state,
+                       **self.sim_options())
         return self.answer_from_result(res, criterion)
 
     def refined(self, answer: Answer) -> TimeDomainModel | None:
@@ -67,6 +70,19 @@ class TimeDomainModel(Model):
         if not (math.isfinite(dt) and dt > 0):
             return None
         return type(self)(**{**self.config, "dt": 0.5 * dt, "method": res.method})
+
+    def restarted(self, answer: Answer) -> TimeDomainModel | None:
+        """The same runs (same step and method as ``answer``'s run) started from the state
+        that run ended in (``SimResult.final_state``, at drive phase 0), or None where it
+        has none."""
+        res = answer.detail
+        state = getattr(res, "final_state", None)
+        dt = getattr(res, "dt", math.nan)
+        if state is None or not (math.isfinite(dt) and dt > 0):
+            return None
+        out = type(self)(**{**self.config, "dt": dt, "method": res.method})
+        out._state = state
+        return out
 
     @classmethod
     def answer_from_result(cls, res, criterion: str) -> Answer:
