@@ -53,9 +53,9 @@ FLYING_STEP = 0.25
 #: The simulations of a search judge their margins to this fraction of rtol (the margin
 #: falls from 1 at A0 = 0 to 0 at onset, so a margin error e moves Gamma_c by ~e relative).
 MARGIN_TOL_PER_RTOL = 0.1
-#: The discretisation check of a search (``Model.refined``): the change of the margin at the
-#: bracket end nearest the onset when the step is halved, beyond the two runs' own margin
-#: errors, times this factor is taken as the coarse run's discretisation error. A method
+#: The discretisation check of a search (``Model.refined``): the change of the margin at
+#: each bracket end when the step is halved, beyond the two runs' own margin errors,
+#: times this factor is taken as the coarse run's discretisation error. A method
 #: of order p has 2^p / (2^p - 1) times the change: 4/3 for the second-order integrators
 #: of the time-domain model; 2 holds down to order 1 (a user's model).
 DISCRETISATION_FACTOR = 2.0
@@ -119,9 +119,9 @@ class CriticalResult:
         The model's own threshold result (``shakenv.periodic.OnsetOrbit``) or None.
     discretisation_error : float
         A search's estimate of the relative error of ``gamma`` from the model's
-        discretisation (the time-domain model's step: the bracket end nearest the onset run
-        again at half the step, ``Model.refined``), included in ``error_bound``; 0 where
-        the model has no such check.
+        discretisation (the time-domain model's step: both bracket ends run again at half
+        the step, ``Model.refined``), included in ``error_bound``; 0 where the model has
+        no such check.
     refined_model : Model or None
         Where the discretisation check refined the step: the model whose runs gave
         ``bracket`` (``TimeDomainModel(dt=..., method=...)``; re-run its ends with its
@@ -699,11 +699,11 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     model_options : dict, optional
         Options of the model itself (e.g. ``{"harmonics": 32}`` for "periodic").
     check_discretisation : bool
-        A search (the time-domain model) runs the bracket end nearest the onset again at
-        half the step and counts the margin's change in ``error_bound``
+        A search (the time-domain model) runs both bracket ends again at half the step
+        and counts the larger margin change in ``error_bound``
         (``CriticalResult.discretisation_error``); where that misses rtol it searches
         again at half the step (at most ``MAX_REFINEMENTS`` times). False skips the check:
-        one run fewer, but the error bound then counts the transient only (on a weakly
+        two runs fewer, but the error bound then counts the transient only (on a weakly
         damped short column, N = 10, beta = 30 m²/s, 120 rad/s, such a search at rtol
         1e-4 said converged 1.6e-4 below the periodic model's onset).
 

@@ -80,3 +80,20 @@ def test_step_check_grid_quick_holds_its_claim():
     unchecked = [r.split("|")[5:10] for r in rows]
     assert not any(flag in "|".join(c) for c in checked)
     assert sum(flag in "|".join(c) for c in unchecked) == 2
+
+
+def test_crosscheck_tool_agrees_on_two_of_its_scenes():
+    # python -m tooling.crosscheck: two cheap scenes of seed 2 (N = 39, beta = 20 m²/s,
+    # 164.7 rad/s; N = 8, beta = 637 m²/s, 68.4 rad/s). Oracle: the two models are
+    # independent methods on the same equations, so where both claim convergence they
+    # agree within rtol and within the sum of their bounds.
+    from tooling.crosscheck import check_scene, draw_scenes, summary
+
+    scenes = {i: (col, w) for i, col, w in draw_scenes(2, 5)}
+    assert scenes[1][0].n_beads == 39 and scenes[4][0].n_beads == 8
+    recs = [{"i": i, **check_scene(*scenes[i], 1e-4)} for i in (1, 4)]
+    for r in recs:
+        assert r["both"], r
+        assert not r["outside"] and not r["beyond_rtol"], r
+    table = summary(recs, 1e-4)
+    assert table[2].startswith("| 2 | 2 | 0 | 0 | 0 | 0 | 0 |")
