@@ -267,14 +267,17 @@ def test_periodic_onset_matches_time_domain_on_the_full_grid(n, beta, omega):
     periodic answer that converged at the looser tolerance and agrees, or a search that
     says it did not converge. Where the time domain cannot certify its own onset (weak
     damping on long columns: the margin's measured tail is as large as the margin), it
-    must say so (its margin error, or its step: the search's discretisation check).
-    Agreement: ``_agrees_with_time_domain``."""
+    must say so (its margin error, or its step: the search's discretisation check), and
+    where its start falls into a second attractor (case (b) of
+    ``_agrees_with_time_domain``) it may say that its onset depends on the start (its
+    jump check). Agreement: ``_agrees_with_time_domain``."""
     col = Column(n_beads=n, beta=beta)
     sim = {"max_bead_steps": 2e10}
     t = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-4,
                         sim_options=sim)
     assert t.converged or "margin error" in t.message \
-        or "discretisation error" in t.message, t.message
+        or "discretisation error" in t.message or "depends on the start" in t.message, \
+        t.message
     p = critical_froude(col, omega, criterion="force", model="periodic", rtol=1e-6)
     if not p.converged:
         assert p.message, p
