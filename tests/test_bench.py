@@ -97,3 +97,17 @@ def test_crosscheck_tool_agrees_on_two_of_its_scenes():
         assert not r["outside"] and not r["beyond_rtol"], r
     table = summary(recs, 1e-4)
     assert table[2].startswith("| 2 | 2 | 0 | 0 | 0 | 0 | 0 |")
+
+
+def test_crosscheck_env_verdicts_agree_with_the_time_domain_on_one_column():
+    # python -m tooling.crosscheck --env on one column, four drives: where an env model and
+    # a time-domain run at the drive both claim convergence, their separated verdicts
+    # agree (the time domain is the reference physics).
+    from tooling.crosscheck import ENV_MODELS, env_check
+
+    rows = env_check(5, 1, 4)
+    body = [r.split("|") for r in rows[2:2 + len(ENV_MODELS)]]
+    for cells in body:
+        assert cells[1].strip() in ENV_MODELS
+        assert int(cells[2]) == 4 and int(cells[4]) == 0, rows
+    assert sum(int(c[3]) for c in body) > 0  # the check compared something

@@ -9,6 +9,9 @@ each parameter log-uniform (N 2..120, L 0.05..1.5 m, kappa 3e3..3e5 m²/s², bet
 convergence, their difference should lie within the sum of their error bounds (and
 within rtol). Prints a summary table and every scene that misses; ``--jsonl`` keeps one
 JSON record per scene. This is how the trust fixes of docs/physics.md 5.6-5.8 were found.
+
+``--env [--columns C --drives D]``: the env's own answers instead (``env_check``): the
+separated verdicts of the models an env uses against the time domain's at random drives.
 """
 
 from __future__ import annotations
@@ -106,14 +109,91 @@ def summary(records: list[dict], rtol: float) -> list[str]:
     return lines
 
 
+ENV_MODELS = ("curve", "auto", "periodic")
+
+
+def env_check(seed: int, n_columns: int, n_drives: int) -> list[str]:
+    """The env's verdicts against the time domain's: ``n_columns`` draws of the default
+    ``ColumnDistribution`` (``numpy.random.default_rng(seed)``), on each ``n_drives``
+    drives log-uniform over the default env's action box, answered by each of
+    ``ENV_MODELS`` (a fresh model per column, as a fresh env builds it) and by
+    ``TimeDomainModel.evaluate``; a table of where both claim convergence and whether their
+    separated verdicts differ."""
+    import warnings
+
+    from shakenv import Drive
+    from shakenv.env.bead_column import BeadColumnEnv
+    from shakenv.env.distribution import ColumnDistribution
+    from shakenv.models import get_model
+
+    env = BeadColumnEnv(model="linear")
+    (g0, g1), (w0, w1) = env.gamma_range, env.omega_range
+    rng = np.random.default_rng(seed)
+    dist = ColumnDistribution()
+    td = get_model("timedomain")
+    stats = {m: {"both": 0, "differ": 0, "model_only": 0, "td_only": 0, "t": 0.0}
+             for m in ENV_MODELS}
+    t_td = 0.0
+    differ = []
+    for _ in range(n_columns):
+        col = dist.sample(rng)
+        models = {m: get_model(m) for m in ENV_MODELS}
+        for _ in range(n_drives):
+            g = math.exp(rng.uniform(math.log(g0), math.log(g1)))
+            w = math.exp(rng.uniform(math.log(w0), math.log(w1)))
+            drive = Drive.from_froude(g, w, col.gravity)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                t0 = time.perf_counter()
+                ref = td.evaluate(col, drive, "force")
+                t_td += time.perf_counter() - t0
+                for name, mdl in models.items():
+                    t0 = time.perf_counter()
+                    try:
+                        ans = mdl.evaluate(col, drive, "force")
+                    except ValueError:
+                        ans = None
+                    st = stats[name]
+                    st["t"] += time.perf_counter() - t0
+                    ok = ans is not None and ans.converged
+                    if ok and ref.converged:
+                        st["both"] += 1
+                        if ans.separated != ref.separated:
+                            st["differ"] += 1
+                            differ.append(f"{name}: N = {col.n_beads}, beta = {col.beta:.4g}, "
+                                          f"Gamma = {g:.5g}, w0 = {w:.5g} rad/s")
+                    elif ok:
+                        st["model_only"] += 1
+                    elif ref.converged:
+                        st["td_only"] += 1
+    n = n_columns * n_drives
+    lines = ["| model | drives | both converged | verdicts differ | only the model "
+             "converged | only the time domain converged | wall (s) |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for name, st in stats.items():
+        lines.append(f"| {name} | {n} | {st['both']} | {st['differ']} | {st['model_only']} | "
+                     f"{st['td_only']} | {st['t']:.1f} |")
+    lines.append(f"| timedomain (the reference) | {n} | | | | | {t_td:.1f} |")
+    return lines + ([""] + differ if differ else [])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--n", type=int, default=150)
     ap.add_argument("--rtol", type=float, default=1e-4)
     ap.add_argument("--jsonl", default=None, help="write one JSON record per scene here")
+    ap.add_argument("--env", action="store_true", help="instead: the env's models' verdicts "
+                    "at random drives against the time domain's (env_check)")
+    ap.add_argument("--columns", type=int, default=6, help="--env: columns drawn")
+    ap.add_argument("--drives", type=int, default=24, help="--env: drives per column")
     args = ap.parse_args(argv)
     print(f"Machine: {machine_line()}\n")
+    if args.env:
+        print(f"Env verdicts (force criterion) against the time domain, seed {args.seed}, "
+              f"{args.columns} columns x {args.drives} drives:\n")
+        print("\n".join(env_check(args.seed, args.columns, args.drives)))
+        return 0
     records = []
     out = open(args.jsonl, "w") if args.jsonl else None  # noqa: SIM115
     try:
