@@ -719,7 +719,8 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
         steps += st
         start = None
         if w is None:
-            start = _unresolved_reach(solver, rtol) if auto and h < MAX_HARMONICS else None
+            start = (_unresolved_reach(solver, amp, rtol) if auto and h < MAX_HARMONICS
+                     else None)
             if start is None:
                 return None, None, why
             # the last orbit the continuation reached is not resolved at this H: the
@@ -746,9 +747,13 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
         guess = w
 
 
-def _unresolved_reach(solver: _Solver, rtol: float):
-    """(A0, orbit, dw/dA0, H wanted) of the last orbit a failed continuation reached if its
-    spectral tail misses rtol (the failure may be the truncation's), else None."""
+def _unresolved_reach(solver: _Solver, amp: float, rtol: float):
+    """(A0, orbit, dw/dA0, H wanted) of the last orbit a failed continuation to ``amp``
+    reached, if the failure may be the truncation's rather than the onset's: its spectral
+    tail misses rtol, and its top force, continued linearly in A0 to ``amp``, stays
+    positive (where it would reach zero first the orbit most likely ends at the onset,
+    and a finer level would only fail more expensively: the env's separating drives).
+    Else None."""
     reached = solver.reached
     if reached is None or not reached[0] > 0:
         return None
@@ -757,6 +762,9 @@ def _unresolved_reach(solver: _Solver, rtol: float):
     est, rho, top = PK.worst_tail(*_tail_signals(solver), STRAIN_WEIGHT)
     tail = _Tail(float(est), float(rho), float(top), (solver.m - 1) // 2)
     if not tail.estimate > rtol:
+        return None
+    f_ok, tau = solver.top_min()
+    if not f_ok + solver.margin_slope(tau, sens_ok) * (amp - a_ok) > 0.0:
         return None
     return a_ok, w_ok, sens_ok, tail.harmonics_for(rtol)
 
