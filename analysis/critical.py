@@ -570,8 +570,8 @@ def _discretisation_error(mdl: Model, cnt: _Counter, answers: dict, column: Colu
     (N = 24, L = 0.056 m, kappa = 7091 m²/s², beta = 317 m²/s, 131.5 rad/s) the upper
     contacts all unload together near Gamma = 1, the implicit (imex) step at dt lambda ~
     500 lets one of them dip below zero for a step (clamped) at some drives and not at
-    others, and the top
-    force margin at the default step jumps by up to 1e-2 between Gamma's 1e-4 apart
+    others, and the top force margin at the default step jumps by up to 1e-2 between
+    Gamma's 1e-4 apart
     (+4.15e-4 at 0.9966, correct to 3e-6; -2.09e-4 at 0.9968, where the orbit and dt / 8
     give +2.175e-4). Checking only the end nearest the onset (the holding one, clean)
     passed a search 4.2e-4 below the periodic onset with a bound of 9.5e-5.
@@ -705,7 +705,9 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         again at half the step (at most ``MAX_REFINEMENTS`` times). False skips the check:
         two runs fewer, but the error bound then counts the transient only (on a weakly
         damped short column, N = 10, beta = 30 m²/s, 120 rad/s, such a search at rtol
-        1e-4 said converged 1.6e-4 below the periodic model's onset).
+        1e-4 said converged 1.6e-4 below the periodic model's onset). The check of a
+        margin that jumps across the bracket (``_start_dependence``: the separating end
+        run again from the holding end's settled state) runs either way.
 
     Returns
     -------
