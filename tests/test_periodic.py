@@ -244,6 +244,15 @@ def _agrees_with_time_domain(col, omega, gamma_p, t):
     """
     if abs(gamma_p / t.gamma - 1) < 5e-4:
         return
+    if "depends on the start" in t.message:
+        # case (b), established by the search itself: its margin jumped across its
+        # bracket and, started from the holding end's settled state, the column held at
+        # the separating end. That end must lie below the orbit's onset (the orbit holds
+        # there). (Near the onset the orbit's own continuation in amplitude can fail, e.g.
+        # N = 2, beta = 10, 10 rad/s within 3e-4 of it, so a run started "on the orbit"
+        # would start from the linear state instead.)
+        assert t.gamma_bracket[1] < gamma_p, (gamma_p, t.gamma_bracket, t.message)
+        return
     g_mid = math.sqrt(gamma_p * t.gamma)
     drive = Drive.from_froude(g_mid, omega)
     holds = g_mid < gamma_p
