@@ -269,3 +269,42 @@ def test_a_margin_that_jumps_across_the_bracket_is_checked_against_a_slow_ramp()
     for start in ("periodic", "rest"):
         run = simulate(col, Drive.from_froude(g_hi * 1.001, w), criterion="force", start=start)
         assert run.start == start and run.converged and not run.separated, (start, run)
+
+
+def _jumping_model(a_c: float, a_fold: float | None):
+    """A model whose margin falls linearly, 1 - A0 / (2 a_c), and jumps to -5 at a_c (a
+    separated state reached from its runs' start). ``restarted`` (a run started from a
+    holding run's state) follows the holding branch up to ``a_fold`` (None: the branch
+    ends at a_c itself, a genuine subcritical onset)."""
+    from shakenv.models.base import Answer, Model
+
+    class Jumping(Model):
+        name = "jumping"
+        options = {"ramped": False}
+
+        def evaluate(self, column, drive, criterion="force"):
+            a = drive.amplitude
+            end = a_fold if (self.config["ramped"] and a_fold is not None) else a_c
+            m = 1.0 - a / (2.0 * a_c) if a < end else -5.0
+            return Answer(model=self.name, criterion=criterion, separated=m < 0, margin=m,
+                          response=None, error_bound=0.0, converged=True, stable=True,
+                          message="", wall_time=0.0, cost=1.0)
+
+        def restarted(self, answer):
+            return type(self)(ramped=True)
+
+    return Jumping()
+
+
+def test_a_jump_is_claimed_only_where_the_ramped_state_separates_too():
+    # Oracles: the analytic models above. Where the holding branch ends at the jump (the
+    # ramped run separates as well) the onset is the jump and the claim stands; where the
+    # ramped run holds beyond it, the search says the onset depends on the start.
+    omega = 100.0
+    a_c = 0.5 * PAPER.gravity / omega**2
+    real = critical_froude(PAPER, omega, model=_jumping_model(a_c, None), rtol=1e-4)
+    assert real.converged, real.message
+    assert abs(real.amplitude / a_c - 1) < 1e-4
+    start = critical_froude(PAPER, omega, model=_jumping_model(a_c, 1.5 * a_c), rtol=1e-4)
+    assert not start.converged and "depends on the start" in start.message, start.message
+    assert abs(start.amplitude / a_c - 1) < 1e-4  # the jump it found, reported as such
