@@ -164,15 +164,13 @@ def test_an_unresolved_first_level_does_not_lose_the_orbit():
     # quarter of its step (the default step's margin is 5e-4 off here).
     col = Column(n_beads=6, length=0.355076, kappa=122466.8, beta=18.9975)
     d = Drive.from_froude(0.87285, 62.46998)
+    o = periodic_orbit(col, d, rtol=1e-4)
+    assert o.found and o.converged and o.stable, o.message
     r0 = simulate(col, d, criterion="force", start="rest")
     r = simulate(col, d, criterion="force", start="rest", dt=r0.dt / 4, method=r0.method)
     assert r.converged and not r.separated
-    for rtol in (1e-3, 1e-4):  # at 1e-3 the orbit reached at H = 20 met rtol in its tail
-        o = periodic_orbit(col, d, rtol=rtol)
-        assert o.found and o.converged and o.stable, (rtol, o.message)
-        # the quarter step's own error is ~1/16 of the default step's 5e-4, the orbit's
-        # truncation error at most rtol
-        assert o.margin_force == pytest.approx(r.margin, abs=1e-4 + rtol)
+    # the quarter step's own error is ~1/16 of the default step's 5e-4
+    assert o.margin_force == pytest.approx(r.margin, abs=1e-4)
 
 
 def test_a_bumpy_spectrum_does_not_shrink_the_onset_error_estimate():

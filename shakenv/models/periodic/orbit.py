@@ -723,9 +723,9 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
                      else None)
             if start is None:
                 return None, None, why
-            # the continuation stopped short of a drive its last orbit predicts to hold:
-            # the truncated problem may lose its orbit where the column keeps it; go on
-            # from there one level up
+            # the last orbit the continuation reached is not resolved at this H: the
+            # truncated problem may lose its orbit where the column keeps it; go on from
+            # there one level up
             h = _next_harmonics(h, start[3])
             m = 2 * h + 1
             start = tuple(_resample(x, m) if isinstance(x, np.ndarray) else x
@@ -749,15 +749,11 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
 
 def _unresolved_reach(solver: _Solver, amp: float, rtol: float):
     """(A0, orbit, dw/dA0, H wanted) of the last orbit a failed continuation to ``amp``
-    reached, if the failure may be the truncation's rather than the onset's: that orbit's
-    top force, continued linearly in A0 to ``amp``, stays positive (where it would reach
-    zero first the orbit most likely ends at the onset, and a finer level would only fail
-    more expensively: the env's separating drives). H wanted: its tail's prediction for
-    rtol (at least 1.5 H, ``_next_harmonics``). Else None.
-
-    Not gated on the tail missing rtol: at rtol 1e-3 the orbit reached at H = 20 on the
-    scene of docs/physics.md 6.3 passed the tail test while Newton at the drive failed
-    from every state the continuation reached; one level up (H = 45) it converges."""
+    reached, if the failure may be the truncation's rather than the onset's: its spectral
+    tail misses rtol, and its top force, continued linearly in A0 to ``amp``, stays
+    positive (where it would reach zero first the orbit most likely ends at the onset,
+    and a finer level would only fail more expensively: the env's separating drives).
+    Else None."""
     reached = solver.reached
     if reached is None or not reached[0] > 0:
         return None
@@ -765,6 +761,8 @@ def _unresolved_reach(solver: _Solver, amp: float, rtol: float):
     solver.state(w_ok, a_ok)
     est, rho, top = PK.worst_tail(*_tail_signals(solver), STRAIN_WEIGHT)
     tail = _Tail(float(est), float(rho), float(top), (solver.m - 1) // 2)
+    if not tail.estimate > rtol:
+        return None
     f_ok, tau = solver.top_min()
     if not f_ok + solver.margin_slope(tau, sens_ok) * (amp - a_ok) > 0.0:
         return None
