@@ -464,9 +464,9 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
         start_note = ""
         if bound < rtol and cnt.all_stable:
             start_note = _start_dependence(mdl, cnt, answers, column, omega, criterion)
-        if bound < rtol and cnt.all_stable and refinements >= 0 and not start_note:
-            disc, fine, disc_note = _discretisation_error(mdl, cnt, answers, column, omega,
-                                                          criterion)
+            if refinements >= 0 and not start_note:
+                disc, fine, disc_note = _discretisation_error(mdl, cnt, answers, column,
+                                                              omega, criterion)
     finally:
         if bar is not None:
             bar.close()

@@ -573,6 +573,13 @@ def _tail_signals(s: _Solver) -> tuple[np.ndarray, np.ndarray]:
             np.ascontiguousarray(s.delta / s.xi[:, None]))
 
 
+def _margin_tail(top_force: np.ndarray, strain: np.ndarray) -> _Tail:
+    """The margins' truncation tail: the top force's, or 1.5 x a strain's
+    ((1 + e)^{3/2}; ``PK.worst_tail``)."""
+    est, rho, top = PK.worst_tail(top_force, strain, STRAIN_WEIGHT)
+    return _Tail(float(est), float(rho), float(top), (top_force.shape[0] - 1) // 2)
+
+
 def _measure(sol: _Solution) -> dict:
     """Margins, response, validity and truncation error of a converged solution."""
     s = sol.solver
@@ -587,9 +594,7 @@ def _measure(sol: _Solution) -> dict:
         mins[k] = PK.interpolant_min(np.ascontiguousarray(rel[k]))[0]
     mins[-1] = min(mins[-1], f_min)
     lower = float(np.min(mins[:-1])) if mins.size > 1 else math.inf
-    # the margins' error: the top force's tail, or 1.5 x a strain's ((1+e)^{3/2})
-    est, rho, top = PK.worst_tail(top_force, strain, STRAIN_WEIGHT)
-    worst = _Tail(float(est), float(rho), float(top), (s.m - 1) // 2)
+    worst = _margin_tail(top_force, strain)
     c1 = PK.trig_coefficients(np.ascontiguousarray(sol.w[-1]))[1]
     return {"margin_force": float(f_min), "margin_geometric": float(g_min),
             "tau_min": float(tau_min), "min_contact_force": float(np.min(mins)),
@@ -726,10 +731,9 @@ def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmo
             # the last orbit the continuation reached is not resolved at this H: the
             # truncated problem may lose its orbit where the column keeps it; go on from
             # there one level up
-            h = _next_harmonics(h, start[3])
-            m = 2 * h + 1
-            start = tuple(_resample(x, m) if isinstance(x, np.ndarray) else x
-                          for x in start[:3])
+            a_ok, w_ok, sens_ok, wanted = start
+            h = _next_harmonics(h, wanted)
+            start = (a_ok, _resample(w_ok, 2 * h + 1), _resample(sens_ok, 2 * h + 1))
             guess = None
             continue
         sol = _Solution(solver, w, amp, its, steps, why, sens)
@@ -759,8 +763,7 @@ def _unresolved_reach(solver: _Solver, amp: float, rtol: float):
         return None
     a_ok, w_ok, sens_ok = reached
     solver.state(w_ok, a_ok)
-    est, rho, top = PK.worst_tail(*_tail_signals(solver), STRAIN_WEIGHT)
-    tail = _Tail(float(est), float(rho), float(top), (solver.m - 1) // 2)
+    tail = _margin_tail(*_tail_signals(solver))
     if not tail.estimate > rtol:
         return None
     f_ok, tau = solver.top_min()

@@ -62,26 +62,28 @@ class TimeDomainModel(Model):
                        **self.sim_options())
         return self.answer_from_result(res, criterion)
 
-    def refined(self, answer: Answer) -> TimeDomainModel | None:
-        """The same runs at half the step of ``answer``'s (and its method, so that
-        ``method="auto"`` does not switch integrators with the step)."""
+    def _at_step(self, answer: Answer, factor: float) -> TimeDomainModel | None:
+        """The same runs at ``factor`` times the step of ``answer``'s run and with its
+        method (so that ``method="auto"`` does not switch integrators with the step), or
+        None where the answer has no run behind it."""
         res = answer.detail
         dt = getattr(res, "dt", math.nan)
         if not (math.isfinite(dt) and dt > 0):
             return None
-        return type(self)(**{**self.config, "dt": 0.5 * dt, "method": res.method})
+        return type(self)(**{**self.config, "dt": factor * dt, "method": res.method})
+
+    def refined(self, answer: Answer) -> TimeDomainModel | None:
+        """The same runs at half the step of ``answer``'s (and its method)."""
+        return self._at_step(answer, 0.5)
 
     def restarted(self, answer: Answer) -> TimeDomainModel | None:
         """The same runs (same step and method as ``answer``'s run) started from the state
         that run ended in (``SimResult.final_state``, at drive phase 0), or None where it
         has none."""
-        res = answer.detail
-        state = getattr(res, "final_state", None)
-        dt = getattr(res, "dt", math.nan)
-        if state is None or not (math.isfinite(dt) and dt > 0):
-            return None
-        out = type(self)(**{**self.config, "dt": dt, "method": res.method})
-        out._state = state
+        state = getattr(answer.detail, "final_state", None)
+        out = self._at_step(answer, 1.0) if state is not None else None
+        if out is not None:
+            out._state = state
         return out
 
     @classmethod
