@@ -16,6 +16,7 @@ import pytest
 from analysis.critical import critical_froude
 from shakenv import Column, Drive, linear_response, simulate
 from shakenv.models.periodic import kernels as PK
+from shakenv.models.periodic import orbit as O
 from shakenv.models.periodic.orbit import (
     MAX_HARMONICS,
     lowest_supported_omega,
@@ -309,6 +310,26 @@ def test_onset_orbit_has_zero_margin_and_bordered_newton_is_quadratic():
     above = periodic_orbit(PAPER, Drive(on.amplitude * (1 + 1e-5), 120.0), stability=False)
     assert below.margin_force > 0 > above.margin_force
     assert on.factorizations < 30
+
+
+@pytest.mark.parametrize("rtol", [1e-3, 1e-6])
+def test_the_brentq_phase_stops_at_its_fraction_of_rtol(rtol):
+    """brentq (the onset search's last phase) stops at BRENT_FRACTION x rtol in A0. Oracle:
+    the bordered Newton's root of the same truncated problem (H = 12, quadratic, to
+    ~1e-12). brentq's stopping test bounds its error by ~2 x its tolerance; the bound here
+    is 4 x, and the root must still be found well inside the bracket's initial width."""
+    s = O._Solver(PAPER, 120.0, 25)
+    ref = O._OnsetSearch(s, rtol)
+    amp0 = 0.25 * PAPER.gravity / 120.0**2
+    w0, _, _, _, sens = O._continue(s, amp0, None)
+    ref.add(amp0, w0, sens)
+    w_ref, a_ref = ref.bordered_phase()
+    search = O._OnsetSearch(s, rtol)
+    search.add(amp0, w0, sens)
+    assert search.solve_at(1.5 * a_ref) is not None or search.hi <= 1.5 * a_ref
+    assert search.lo == amp0 and search.hi <= 1.5 * a_ref
+    w, amp = search.brent_phase()
+    assert abs(amp / a_ref - 1) <= 4 * O.BRENT_FRACTION * rtol + 1e-12
 
 
 def test_a_lower_contact_that_unloads_first_is_not_an_onset():

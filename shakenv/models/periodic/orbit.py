@@ -1063,6 +1063,13 @@ class OnsetOrbit:
 
 #: the bracketed Newton on A0 hands over to the bordered Newton below this relative step
 BORDERED_SWITCH = 1e-3
+#: brentq (the onset search's last phase) stops at this fraction of the onset's rtol in
+#: A0: a thousandth of the tolerance moves neither the answer nor the level sequence's
+#: differences (which are compared with rtol); to 1e-14 it took ~20 orbit solves where
+#: ~8 do (N = 55, beta = 28, 22.5 rad/s: 41 of the onset's 113 eliminations)
+BRENT_FRACTION = 1e-3
+#: the bordered Newton gives up after this many steps without halving its best step
+BORDERED_STALL = 4
 
 
 class _OnsetSearch:
@@ -1083,8 +1090,9 @@ class _OnsetSearch:
        then scipy's brentq on the bracket, each evaluation an orbit solve.
     """
 
-    def __init__(self, solver: _Solver):
+    def __init__(self, solver: _Solver, rtol: float = 1e-14):
         self.s = solver
+        self.rtol = rtol  # the onset's tolerance: brentq's is BRENT_FRACTION of it
         self.lo = 0.0
         self.hi = math.inf
         self.points: list[tuple[float, np.ndarray, np.ndarray]] = []  # (amp, w, dw/dA0)
@@ -1144,8 +1152,9 @@ class _OnsetSearch:
         Each step: one elimination with the two right-hand sides R and dR/dA0, then
         dA0 = (u.x1 - f) / (m_A - u.x2) by the bordering lemma. The amplitude changes by
         at most ``max_change`` (relative) per step, and a step that would open a contact is
-        halved. Returns (w, A0) at the root, or None (no convergence, or the minimum
-        jumped between local minima of f_top: a kink).
+        halved. Returns (w, A0) at the root, or None (no convergence, no halving of the
+        step in BORDERED_STALL steps, or the minimum jumped between local minima of
+        f_top: a kink).
         """
         s = self.s
         amp, w = start if start is not None else self.points[-1][:2]
@@ -1155,6 +1164,7 @@ class _OnsetSearch:
         chord = False  # the last step was a full one: try the kept factorisation
         was_chord = False
         spacing = 2.0 * math.pi / s.m
+        best, stalled = math.inf, 0
         for _ in range(maxit):
             if not lo > 0:
                 return None
@@ -1172,6 +1182,15 @@ class _OnsetSearch:
             if got is None:
                 return None
             step, d_amp, size = got
+            # Newton near its root halves the step at least every step; one that has not
+            # in BORDERED_STALL steps wanders (a nearly flat or jumping minimum, a
+            # truncated onset on the overlap's branch point) and the later phases do better
+            if size < 0.5 * best:
+                best, stalled = size, 0
+            else:
+                stalled += 1
+                if stalled >= BORDERED_STALL:
+                    return None
             lam = min(1.0, max_change * amp / abs(d_amp)) if d_amp != 0 else 1.0
             while True:
                 w_try = np.ascontiguousarray(w + lam * step)
@@ -1240,9 +1259,9 @@ class _OnsetSearch:
             f = self.solve_at(amp)
             return -1.0 if f is None else f / g
 
+        tol = max(1e-14, BRENT_FRACTION * self.rtol)
         try:
-            root = brentq(fun, self.lo, self.hi, xtol=1e-14 * self.hi, rtol=1e-14,
-                          maxiter=200)
+            root = brentq(fun, self.lo, self.hi, xtol=tol * self.hi, rtol=tol, maxiter=200)
         except (RuntimeError, ValueError):
             return None
         # the root's own orbit (an existing orbit within the final bracket)
@@ -1265,8 +1284,10 @@ class _OnsetSearch:
         got = self.bordered_phase()  # from the start orbit: usually enough
         if got is not None:
             return got[0], got[1], "converged"
+        first = self.points[-1]
         if self.newton_phase():
-            got = self.bordered_phase()
+            # from a new point only: from the same one it repeats the failure step by step
+            got = self.bordered_phase() if self.points[-1] is not first else None
             if got is not None:
                 return got[0], got[1], "converged"
         if self.lo > 0 and not math.isfinite(self.hi):
@@ -1351,7 +1372,7 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
     levels = _Levels(rtol, prior)
     while True:
         solver = _Solver(column, omega, 2 * h + 1, budget)
-        search = _OnsetSearch(solver)
+        search = _OnsetSearch(solver, rtol)
         got = None
         if start_w is not None:  # a nearby onset: polish it directly
             sw = start_w if start_w.shape[1] == solver.m else _resample(start_w, solver.m)
