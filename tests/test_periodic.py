@@ -332,6 +332,46 @@ def test_the_brentq_phase_stops_at_its_fraction_of_rtol(rtol):
     assert abs(amp / a_ref - 1) <= 4 * O.BRENT_FRACTION * rtol + 1e-12
 
 
+def _solves_at_high_harmonics(monkeypatch, single_from):
+    """solve2 (fresh) at a converged orbit with M = 161 samples (the paper's column at
+    20 rad/s, Gamma = 0.5), pivot blocks in single precision from ``single_from``."""
+    omega, m = 20.0, 161
+    monkeypatch.setattr(O, "SINGLE_FROM", 10**9)
+    amp = 0.5 * PAPER.gravity / omega**2
+    w, _, _, _, _ = O._continue(O._Solver(PAPER, omega, m), amp, None)
+    assert w is not None
+    monkeypatch.setattr(O, "SINGLE_FROM", single_from)
+    s = O._Solver(PAPER, omega, m)
+    s.state(w + 1e-6 * np.sin(np.arange(m))[None, :], amp)  # a nonzero residual
+    s.solve2(fresh=True)
+    return s, s.sol.copy()
+
+
+def test_single_precision_blocks_refined_solve_like_double(monkeypatch):
+    # oracle: the same fresh solve with double-precision pivot blocks. The refinement
+    # stops at REFINE_TOL = 1e-10 relative per correction; cond(J) here (~1e5) leaves
+    # the double solve itself ~1e-11 off, so the two agree to ~1e-9 of the solution
+    s64, x64 = _solves_at_high_harmonics(monkeypatch, 10**9)
+    s32, x32 = _solves_at_high_harmonics(monkeypatch, 129)
+    assert s64.lu_store.dtype == np.float64 and s32.lu_store.dtype == np.float32
+    for r in range(2):
+        assert np.max(np.abs(x32[r] - x64[r])) <= 1e-9 * np.max(np.abs(x64[r]))
+    # and the residual of the refined solution against the exact Jacobian is as small
+    jx = np.empty((s32.n, s32.m))
+    PK.jvp(np.ascontiguousarray(x32[0]), s32.a, s32.b, s32.dt_mat, s32.l_mat, jx)
+    assert np.max(np.abs(jx - s32.res)) <= 1e-8 * np.max(np.abs(s32.res))
+
+
+def test_single_precision_blocks_that_do_not_refine_fall_back_to_double(monkeypatch):
+    # no refinement allowed: the single factors are not trusted and the Jacobian is
+    # factored again in double precision (two eliminations), the solution the double one
+    monkeypatch.setattr(O, "REFINE_STEPS", 0)
+    _, x64 = _solves_at_high_harmonics(monkeypatch, 10**9)
+    s, x = _solves_at_high_harmonics(monkeypatch, 129)
+    assert not s.single and s.lu_store.dtype == np.float64 and s.factorizations == 2
+    assert np.array_equal(x, x64)
+
+
 def test_a_lower_contact_that_unloads_first_is_not_an_onset():
     # two beads at 300 rad/s: the bottom contact unloads before the top one
     col = Column(n_beads=2, beta=127.0)

@@ -43,6 +43,7 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numba.extending import overload
 from numba.np.linalg import F_INT_nbtype as LAPACK_INT_NB
 from numba.np.linalg import F_INT_nptype, ensure_lapack
 
@@ -128,13 +129,25 @@ def residual(w, force, l_mat, out):
                 out[j, i] += force[j + 1, i]
 
 
-#: LAPACK's dgesv through numba's own binding (the symbol numba's np.linalg.solve calls):
-#: it leaves the LU factors and pivots in place, which ``np.linalg.solve`` discards, so
-#: that later right-hand sides cost O(M²) per bead instead of O(M³) (``forward_solve``)
-_xgesv = types.ExternalFunction("numba_xgesv", types.intc(
-    types.char, types.intp, types.intp, types.CPointer(types.float64), types.intp,
-    types.CPointer(LAPACK_INT_NB), types.CPointer(types.float64), types.intp))
-_KIND_D = ord("d")
+def _gesv(a, piv, b, m, ncols):
+    """LAPACK's xgesv on column-major a (M, M) and b (ncols, M) in place, in a's precision
+    (dgesv for float64, sgesv for float32), through numba's own binding (the symbol
+    numba's np.linalg.solve calls): it leaves the LU factors and pivots in place, which
+    ``np.linalg.solve`` discards, so that later right-hand sides cost O(M²) per bead
+    instead of O(M³) (``forward_solve``)."""
+    raise NotImplementedError  # only the compiled overload below exists
+
+
+@overload(_gesv)
+def _gesv_overload(a, piv, b, m, ncols):
+    fn = types.ExternalFunction("numba_xgesv", types.intc(
+        types.char, types.intp, types.intp, types.CPointer(a.dtype), types.intp,
+        types.CPointer(LAPACK_INT_NB), types.CPointer(a.dtype), types.intp))
+    kind = ord("s") if a.dtype == types.float32 else ord("d")
+
+    def impl(a, piv, b, m, ncols):
+        return fn(kind, m, ncols, a.ctypes, m, piv.ctypes, b.ctypes, m)
+    return impl
 
 
 @njit(cache=True)
@@ -186,9 +199,12 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
     n, m = a.shape
     nr = rhs.shape[0]
     dt_t = np.ascontiguousarray(dt_mat.T)
-    rt = np.empty((m + nr, m))  # column-major (M, M + R): [G_j | rhs_j], then the solution
-    xt = np.empty((m, m))  # X_{j+1}^T
-    dxt = np.empty((m, m))  # (omega D X_{j+1})^T = X^T (omega D)^T
+    # the pivot blocks in lu_store's precision (float64, or float32 where the caller
+    # refines the solutions: ``_Solver.solve_rhs``)
+    dt_w = dt_t.astype(lu_store.dtype)
+    rt = np.empty((m + nr, m), lu_store.dtype)  # column-major (M, M + R): [G_j | rhs_j]
+    xt = np.empty((m, m), lu_store.dtype)  # X_{j+1}^T
+    dxt = np.empty((m, m), lu_store.dtype)  # (omega D X_{j+1})^T = X^T (omega D)^T
     gy = np.empty(m)
     for j in range(n - 1, -1, -1):
         # B_j = L + G_j + G_{j+1} - G_{j+1} X_{j+1}, built transposed (= column-major);
@@ -200,7 +216,7 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
                 bt[c, i] += b[j, i] * dt_t[c, i]
             bt[c, c] += a[j, c]
         if j + 1 < n:
-            np.dot(xt, dt_t, dxt)
+            np.dot(xt, dt_w, dxt)
             for c in range(m):
                 for i in range(m):
                     bt[c, i] += (b[j + 1, i] * dt_t[c, i] - a[j + 1, i] * xt[c, i]
@@ -221,7 +237,7 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
                 for i in range(m):
                     rt[m + r, i] = rhs[r, j, i]
         piv = piv_store[j]
-        info = _xgesv(_KIND_D, m, m + nr, bt.ctypes, m, piv.ctypes, rt.ctypes, m)
+        info = _gesv(bt, piv, rt, m, m + nr)
         if info != 0:
             return info
         xt[:, :] = rt[:m]

@@ -56,6 +56,16 @@ HARMONIC_GROWTH = 1.5  # factor on H when the tail estimate misses rtol
 #: fraction of the step before it: the error it leaves is then below 0.1 of that step, so
 #: the stopping tests written for Newton's quadratic convergence keep their meaning.
 CHORD_RATE = 0.1
+#: from this many samples per period (M = 2 H + 1) the block elimination runs in single
+#: precision (sgesv and sgemm: 1.35x faster than double at M = 145, 2.1x at 353 on this
+#: machine, one thread), each fresh solve then refined against the exact Jacobian
+SINGLE_FROM = 129
+#: the refinement stops once every correction is below REFINE_TOL of its solution (the
+#: Newton step's own relative error then; its next step is ~1e-10 x this one, which
+#: leaves the stopping tests, made for quadratic steps, as they were), after at most
+#: REFINE_STEPS
+REFINE_TOL = 1e-10
+REFINE_STEPS = 6
 
 
 # --------------------------------------------------------------------------- threads
@@ -224,7 +234,10 @@ class _Solver:
         self.b = np.empty(shape)
         self.res = np.empty(shape)
         self.rhs = np.empty((2, n, m))
-        self.lu_store = np.empty((n, m, m))
+        # single-precision pivot blocks at many harmonics (LAPACK's sgesv and sgemm run
+        # ~2x faster there), their solutions refined against the exact Jacobian
+        self.single = m >= SINGLE_FROM
+        self.lu_store = np.empty((n, m, m), np.float32 if self.single else np.float64)
         self.piv_store = np.empty((n, m), dtype=PK.LAPACK_INT)
         self.a0 = np.empty(shape)  # the coefficients of the kept factorisation
         self.b0 = np.empty(shape)
@@ -275,6 +288,16 @@ class _Solver:
             if info != 0:
                 out[:] = math.nan
                 return
+            if self.single:
+                PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store,
+                                   self.piv_store, y_store, out)
+                if self._refine(rhs, out):
+                    return
+                # the single-precision factors do not contract here: double from now on
+                self.single = False
+                self.lu_store = np.empty(self.lu_store.shape)
+                self.solve_rhs(rhs, y_store, out, fresh=True)
+                return
         else:
             if self.budget is not None:
                 self.budget.spend(chord_flops(self.n, self.m), count=False)
@@ -283,6 +306,36 @@ class _Solver:
             self.chord_solves += 1
         PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
                            y_store, out)
+
+    def _refine(self, rhs: np.ndarray, out: np.ndarray) -> bool:
+        """Iterative refinement of out ~ J^{-1} rhs (single-precision factors of this J)
+        against the exact Jacobian (``PK.jvp``), until every correction is below
+        REFINE_TOL of its solution (at most REFINE_STEPS); False where the corrections do
+        not shrink by half a step (the factors are too far from J: refactor in double)."""
+        jx = np.empty((self.n, self.m))
+        res = np.empty_like(rhs)
+        y = np.empty_like(rhs)
+        dx = np.empty_like(rhs)
+        prev = math.inf
+        for _ in range(REFINE_STEPS):
+            for r in range(rhs.shape[0]):
+                PK.jvp(np.ascontiguousarray(out[r]), self.a0, self.b0, self.dt_mat,
+                       self.l_mat, jx)
+                res[r] = rhs[r] - jx
+            PK.forward_solve(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
+                             res, y)
+            PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store,
+                               self.piv_store, y, dx)
+            out += dx
+            rel = max(float(np.max(np.abs(dx[r]))) / max(float(np.max(np.abs(out[r]))),
+                                                         1e-300)
+                      for r in range(rhs.shape[0]))
+            if not math.isfinite(rel) or rel > 0.5 * prev:
+                return False
+            if rel <= REFINE_TOL:
+                return True
+            prev = rel
+        return False
 
     def sensitivity(self, refine: int = 1) -> np.ndarray:
         """J^{-1} dR/dA0 at the current state (-dw/dA0 along the orbit family), from the
