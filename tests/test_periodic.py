@@ -332,6 +332,45 @@ def test_the_brentq_phase_stops_at_its_fraction_of_rtol(rtol):
     assert abs(amp / a_ref - 1) <= 4 * O.BRENT_FRACTION * rtol + 1e-12
 
 
+def test_an_onset_whose_bordered_newton_converges_slowly_is_found():
+    # A default-distribution column (seed 7's first draw) at the frequency a scripted
+    # agent probed: the bordered Newton needs ~10 slow steps here, and the later phases
+    # fail (the orbit family ends at a fold next to the onset: brentq's bracket closes on
+    # an amplitude with no orbit). A rule that gave up after 4 steps without halving the
+    # step (tried 2026-12-18) lost this onset. (The orbit family continued from rest
+    # folds ~1.5 % below it, so orbits just below it are not found from rest either.)
+    # Oracle: the same onset at rtol 1e-5, within rtol 1e-3 plus both bounds; its orbit
+    # has zero margin to the solver's precision
+    col = Column(n_beads=55, length=1.040633464988563, kappa=59660.33535665283,
+                 beta=28.21073361044683)
+    omega = 98.8236269926577
+    on = onset_orbit(col, omega, rtol=1e-3, stability=False)
+    ref = onset_orbit(col, omega, rtol=1e-5, stability=False)
+    assert on.converged and ref.converged, (on.message, ref.message)
+    assert abs(on.orbit.margin_force) < 1e-9
+    assert abs(on.gamma / ref.gamma - 1) <= 1e-3 + on.error_bound + ref.error_bound
+
+
+def test_the_periodic_model_pays_each_certifying_onset_once():
+    # Oracle: a fresh model's answer. Two drives above the onset at one frequency (the
+    # paper's bisection probes a frequency at several amplitudes): the second takes the
+    # kept onset (cost 0 eliminations) and answers exactly what a fresh model answers;
+    # a pickled model (the vector env, SB3's subprocesses) leaves the kept orbits behind.
+    import pickle
+
+    from shakenv.models import PeriodicModel
+
+    on = onset_orbit(PAPER, 120.0, rtol=1e-3, stability=False)
+    drives = [Drive(f * on.amplitude, 120.0) for f in (1.5, 2.0)]
+    model = PeriodicModel(rtol=1e-3)
+    first, second = (model.evaluate(PAPER, d) for d in drives)
+    fresh = PeriodicModel(rtol=1e-3).evaluate(PAPER, drives[1])
+    assert first.cost > 0 and second.cost == 0.0
+    assert (second.separated, second.margin, second.converged, second.message) == (
+        fresh.separated, fresh.margin, fresh.converged, fresh.message)
+    assert "_onsets" not in pickle.loads(pickle.dumps(model)).__dict__
+
+
 def _solves_at_high_harmonics(monkeypatch, single_from):
     """solve2 (fresh) at a converged orbit with M = 161 samples (the paper's column at
     20 rad/s, Gamma = 0.5), pivot blocks in single precision from ``single_from``."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -32,6 +33,9 @@ __all__ = ["PeriodicModel"]
 #: Drives beyond the orbit's existence are decided by the onset at their frequency, solved
 #: to this tolerance (a verdict needs Gamma well above Gamma_c, not Gamma_c's last digits).
 CERTIFY_RTOL = 1e-3
+#: onsets a PeriodicModel keeps for its separated drives (least recently used dropped;
+#: each holds its orbit's samples, N x M floats)
+ONSET_CACHE = 32
 #: Drives whose linear top-force swing Gamma |W_N| exceeds this skip the orbit solve: the
 #: unclamped orbit loses its top contact within a few per cent above onset, and onsets
 #: lie at 0.6..2.7 x the linear threshold on the default columns, so this only saves time
@@ -177,8 +181,7 @@ class PeriodicModel(Model):
                           message=f"no closed-contact orbit at this drive ({why}); not "
                                   "certified by the onset (certify=False)")
         # no closed-contact orbit at this drive: the onset at this frequency decides
-        onset = onset_orbit(column, drive.omega, rtol=CERTIFY_RTOL,
-                            harmonics=self.config["harmonics"], stability=False)
+        onset, cached = self._certifying_onset(column, drive.omega)
         gamma = drive.froude(column.gravity)
         wall = time.perf_counter() - t0
         if not (onset.converged and math.isfinite(onset.gamma)):
@@ -191,11 +194,12 @@ class PeriodicModel(Model):
                                   f"and no onset found ({onset.message})")
         ratio = gamma / onset.gamma
         margin = -onset.log_slope * math.log(ratio)
+        cost = 0.0 if cached else float(onset.factorizations)
         if ratio <= 1.0:
             # below the onset the orbit should exist: its solve failed, so nothing is decided
             return Answer(model=self.name, criterion=criterion, separated=False,
                           margin=float(margin), response=None, error_bound=math.inf,
-                          converged=False, wall_time=wall, cost=float(onset.factorizations),
+                          converged=False, wall_time=wall, cost=cost,
                           detail=onset, margin_kind="extrapolated",
                           message=f"the orbit solve failed at Gamma = {gamma:.4g}, below the "
                                   f"onset Gamma_c = {onset.gamma:.5g} ({ratio:.3g} x): not "
@@ -209,8 +213,33 @@ class PeriodicModel(Model):
         return Answer(model=self.name, criterion=criterion, separated=True,
                       margin=float(margin), response=None, error_bound=math.inf,
                       converged=bool(decided), message=msg, wall_time=wall,
-                      cost=float(onset.factorizations), detail=onset,
+                      cost=cost, detail=onset,
                       margin_kind="extrapolated")
+
+    def _certifying_onset(self, column: Column, omega: float):
+        """(onset at this frequency to CERTIFY_RTOL, whether it came from the cache).
+
+        The model keeps the last ONSET_CACHE of them: a search that probes one frequency
+        at several amplitudes (the paper's bisection, a secant in Gamma, an agent's
+        trials) pays each onset once. onset_orbit is deterministic, so a kept onset is
+        the one a new solve would give."""
+        cache = self.__dict__.setdefault("_onsets", OrderedDict())
+        key = (column, float(omega), self.config["harmonics"])
+        onset = cache.get(key)
+        if onset is not None:
+            cache.move_to_end(key)
+            return onset, True
+        onset = onset_orbit(column, omega, rtol=CERTIFY_RTOL,
+                            harmonics=self.config["harmonics"], stability=False)
+        cache[key] = onset
+        if len(cache) > ONSET_CACHE:
+            cache.popitem(last=False)
+        return onset, False
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state.pop("_onsets", None)  # the orbits' samples: rebuilt where needed
+        return state
 
     def _answer(self, orbit, criterion: str, t0: float) -> Answer:
         ok = orbit.converged and orbit.stable is not False

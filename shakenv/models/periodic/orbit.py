@@ -1121,8 +1121,6 @@ BORDERED_SWITCH = 1e-3
 #: differences (which are compared with rtol); to 1e-14 it took ~20 orbit solves where
 #: ~8 do (N = 55, beta = 28, 22.5 rad/s: 41 of the onset's 113 eliminations)
 BRENT_FRACTION = 1e-3
-#: the bordered Newton gives up after this many steps without halving its best step
-BORDERED_STALL = 4
 
 
 class _OnsetSearch:
@@ -1205,9 +1203,8 @@ class _OnsetSearch:
         Each step: one elimination with the two right-hand sides R and dR/dA0, then
         dA0 = (u.x1 - f) / (m_A - u.x2) by the bordering lemma. The amplitude changes by
         at most ``max_change`` (relative) per step, and a step that would open a contact is
-        halved. Returns (w, A0) at the root, or None (no convergence, no halving of the
-        step in BORDERED_STALL steps, or the minimum jumped between local minima of
-        f_top: a kink).
+        halved. Returns (w, A0) at the root, or None (no convergence, or the minimum
+        jumped between local minima of f_top: a kink).
         """
         s = self.s
         amp, w = start if start is not None else self.points[-1][:2]
@@ -1217,7 +1214,6 @@ class _OnsetSearch:
         chord = False  # the last step was a full one: try the kept factorisation
         was_chord = False
         spacing = 2.0 * math.pi / s.m
-        best, stalled = math.inf, 0
         for _ in range(maxit):
             if not lo > 0:
                 return None
@@ -1235,15 +1231,6 @@ class _OnsetSearch:
             if got is None:
                 return None
             step, d_amp, size = got
-            # Newton near its root halves the step at least every step; one that has not
-            # in BORDERED_STALL steps wanders (a nearly flat or jumping minimum, a
-            # truncated onset on the overlap's branch point) and the later phases do better
-            if size < 0.5 * best:
-                best, stalled = size, 0
-            else:
-                stalled += 1
-                if stalled >= BORDERED_STALL:
-                    return None
             lam = min(1.0, max_change * amp / abs(d_amp)) if d_amp != 0 else 1.0
             while True:
                 w_try = np.ascontiguousarray(w + lam * step)
