@@ -351,6 +351,26 @@ def test_an_onset_whose_bordered_newton_converges_slowly_is_found():
     assert abs(on.gamma / ref.gamma - 1) <= 1e-3 + on.error_bound + ref.error_bound
 
 
+def test_brentq_closing_on_a_lost_orbit_is_not_an_onset():
+    # tooling.crosscheck --seed 2, scene 17: brentq closed its bracket on an amplitude
+    # where the orbit solve starts to fail while the top force there is still +0.0247 g,
+    # and the search said converged (Gamma_c 0.9728, bound 8e-7) against the time
+    # domain's 0.9962; orbits 1 % above that amplitude hold. Oracle: the definition of
+    # the onset (its orbit's top-force minimum is zero) and periodic orbits solved
+    # directly just above the claimed amplitude
+    col = Column(n_beads=7, length=0.05169561351436641, kappa=135536.14863865383,
+                 beta=6.430193345419806)
+    omega = 34.81407102052357
+    on = onset_orbit(col, omega, rtol=1e-4)
+    assert not on.converged or abs(on.orbit.margin_force) < 1e-6, on
+    if on.converged:
+        above = periodic_orbit(col, Drive(1.01 * on.amplitude, omega), rtol=1e-4)
+        assert not (above.converged and above.margin_force > 0)
+    # the margin left at a brentq root counts in the error: whatever the search says, its
+    # bound covers the distance to the lost orbit's amplitude it first closed on
+    assert on.converged or on.error_bound > 1e-4
+
+
 def test_the_periodic_model_pays_each_certifying_onset_once():
     # Oracle: a fresh model's answer. Two drives above the onset at one frequency (the
     # paper's bisection probes a frequency at several amplitudes): the second takes the

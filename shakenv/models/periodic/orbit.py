@@ -1149,6 +1149,7 @@ class _OnsetSearch:
         self.points: list[tuple[float, np.ndarray, np.ndarray]] = []  # (amp, w, dw/dA0)
         self.iterations = 0
         self.slope = math.nan
+        self.root_margin = 0.0  # top force / g left at brentq's root (0: a Newton root)
 
     def _book(self, amp: float, f: float) -> None:
         if f >= 0:
@@ -1305,8 +1306,16 @@ class _OnsetSearch:
         except (RuntimeError, ValueError):
             return None
         # the root's own orbit (an existing orbit within the final bracket)
-        if fun(root) == -1.0:
+        f_root = fun(root)
+        if f_root == -1.0:
             return None
+        # a root is where the top force reaches zero; brentq also closes on an amplitude
+        # where the orbit solve starts to fail (counted negative) with the top force still
+        # positive: the family folds or is lost there, not at the onset (N = 7,
+        # beta = 6.4, 34.8 rad/s: closed at a margin of +0.0247 g, orbits 1 % above it
+        # hold). The margin left at the root goes into the onset's error
+        # (``_onset_search``: |m| / |dm / d ln A0|)
+        self.root_margin = f_root
         amp, w, _ = min(self.points, key=lambda p: abs(p[0] - root))
         return w, amp
 
@@ -1463,9 +1472,16 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
         tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
         t = meas["tail"]
         ok, gamma_error = levels.add(math.log(amp), _Tail(tail, t.rho, t.top, t.harmonics))
+        # a brentq root that is not a zero of the top force (a fold or a lost orbit next
+        # to it) is uncertain by the margin left there over the margin's slope
+        root_margin = search.root_margin
+        root_error = abs(root_margin) / log_slope if log_slope > 0 else math.inf
+        if root_margin != 0.0:
+            gamma_error += root_error
+            ok = ok and gamma_error <= rtol
         if not auto or ok or h >= MAX_HARMONICS:
             if not auto:
-                gamma_error = tail
+                gamma_error = tail + (root_error if root_margin != 0.0 else 0.0)
             break
         h = _next_harmonics(h, meas["tail"].harmonics_for(rtol * log_slope))
         start_w, start_amp = w, amp
@@ -1476,7 +1492,11 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
     converged = bool(orbit.converged and gamma_error <= rtol and orbit.stable is not False
                      and orbit.contacts_hold)
     message = orbit.message
-    if gamma_error > rtol and message.startswith("converged"):
+    if gamma_error > rtol and root_error > rtol:
+        message = (f"brentq closed where the orbit solve starts to fail with the top force "
+                   f"at {root_margin:+.3g} g, not zero (a fold or a lost orbit): Gamma_c "
+                   f"uncertain by {root_error:.2g} > rtol {rtol:g}")
+    elif gamma_error > rtol and message.startswith("converged"):
         message = (f"Gamma_c error estimate {gamma_error:.2g} > rtol {rtol:g} at H = "
                    f"{orbit.harmonics}")
     if not orbit.contacts_hold:
