@@ -351,16 +351,20 @@ def test_an_onset_whose_bordered_newton_converges_slowly_is_found():
     assert abs(on.gamma / ref.gamma - 1) <= 1e-3 + on.error_bound + ref.error_bound
 
 
-def test_brentq_closing_on_a_lost_orbit_is_not_an_onset():
-    # tooling.crosscheck --seed 2, scene 17: brentq closed its bracket on an amplitude
-    # where the orbit solve starts to fail while the top force there is still +0.0247 g,
-    # and the search said converged (Gamma_c 0.9728, bound 8e-7) against the time
-    # domain's 0.9962; orbits 1 % above that amplitude hold. Oracle: the definition of
-    # the onset (its orbit's top-force minimum is zero) and periodic orbits solved
-    # directly just above the claimed amplitude
-    col = Column(n_beads=7, length=0.05169561351436641, kappa=135536.14863865383,
-                 beta=6.430193345419806)
-    omega = 34.81407102052357
+@pytest.mark.parametrize("col, omega", [
+    (Column(n_beads=7, length=0.05169561351436641, kappa=135536.14863865383,
+            beta=6.430193345419806), 34.81407102052357),
+    (Column(n_beads=6, length=0.24361793518816938, kappa=129925.90819247127,
+            beta=6.76079960548873), 367.97634288054627),
+], ids=["lost-orbit", "fold"])
+def test_brentq_closing_on_a_lost_orbit_is_not_an_onset(col, omega):
+    # tooling.crosscheck --seed 2, scenes 17 and 29: brentq closed its bracket on an
+    # amplitude where the orbit solve starts to fail while the top force there is still
+    # positive (+0.0247 g; +0.0325 g), and the search said converged: scene 17 at
+    # Gamma_c 0.9728 (bound 8e-7) against the time domain's 0.9962, with orbits 1 %
+    # above it holding; scene 29 at a fold (no orbit 0.1 % above, bound 6e-5, the slope
+    # there being near infinite). Oracle: the definition of the onset (its orbit's
+    # top-force minimum is zero) and periodic orbits solved directly just above
     on = onset_orbit(col, omega, rtol=1e-4)
     assert not on.converged or abs(on.orbit.margin_force) < 1e-6, on
     if on.converged:

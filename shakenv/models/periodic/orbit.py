@@ -1121,6 +1121,9 @@ BORDERED_SWITCH = 1e-3
 #: differences (which are compared with rtol); to 1e-14 it took ~20 orbit solves where
 #: ~8 do (N = 55, beta = 28, 22.5 rad/s: 41 of the onset's 113 eliminations)
 BRENT_FRACTION = 1e-3
+#: a brentq root whose top force is further from zero than this (in g) or than 100 x
+#: brentq's tolerance closed on a fold or a lost orbit, not on a zero (``_onset_search``)
+BRENT_ROOT_TOL = 1e-8
 
 
 class _OnsetSearch:
@@ -1472,10 +1475,15 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
         tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
         t = meas["tail"]
         ok, gamma_error = levels.add(math.log(amp), _Tail(tail, t.rho, t.top, t.harmonics))
-        # a brentq root that is not a zero of the top force (a fold or a lost orbit next
-        # to it) is uncertain by the margin left there over the margin's slope
+        # a brentq root that is not a zero of the top force closed on a fold or a lost
+        # orbit: the margin's slope there says nothing of where a zero would be (at a fold
+        # it is infinite), so the level has no onset; one within brentq's resolution of
+        # zero is uncertain by the margin left over the slope
         root_margin = search.root_margin
-        root_error = abs(root_margin) / log_slope if log_slope > 0 else math.inf
+        if abs(root_margin) > max(BRENT_ROOT_TOL, 100.0 * BRENT_FRACTION * rtol):
+            root_error = math.inf
+        else:
+            root_error = abs(root_margin) / log_slope if log_slope > 0 else math.inf
         if root_margin != 0.0:
             gamma_error += root_error
             ok = ok and gamma_error <= rtol
@@ -1494,8 +1502,8 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
     message = orbit.message
     if gamma_error > rtol and root_error > rtol:
         message = (f"brentq closed where the orbit solve starts to fail with the top force "
-                   f"at {root_margin:+.3g} g, not zero (a fold or a lost orbit): Gamma_c "
-                   f"uncertain by {root_error:.2g} > rtol {rtol:g}")
+                   f"at {root_margin:+.3g} g, not zero: a fold or a lost orbit, not the "
+                   "onset")
     elif gamma_error > rtol and message.startswith("converged"):
         message = (f"Gamma_c error estimate {gamma_error:.2g} > rtol {rtol:g} at H = "
                    f"{orbit.harmonics}")
