@@ -1316,8 +1316,9 @@ class _OnsetSearch:
         # where the orbit solve starts to fail (counted negative) with the top force still
         # positive: the family folds or is lost there, not at the onset (N = 7,
         # beta = 6.4, 34.8 rad/s: closed at a margin of +0.0247 g, orbits 1 % above it
-        # hold). The margin left at the root goes into the onset's error
-        # (``_onset_search``: |m| / |dm / d ln A0|)
+        # hold). ``_onset_search`` judges the margin left at the root: beyond 100 x the
+        # tolerance the level has no onset, within it |m| / |dm / d ln A0| adds to its
+        # error
         self.root_margin = f_root
         amp, w, _ = min(self.points, key=lambda p: abs(p[0] - root))
         return w, amp
@@ -1500,7 +1501,7 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
     converged = bool(orbit.converged and gamma_error <= rtol and orbit.stable is not False
                      and orbit.contacts_hold)
     message = orbit.message
-    if gamma_error > rtol and root_error > rtol:
+    if gamma_error > rtol and root_margin != 0.0 and root_error > rtol:
         message = (f"brentq closed where the orbit solve starts to fail with the top force "
                    f"at {root_margin:+.3g} g, not zero: a fold or a lost orbit, not the "
                    "onset")
