@@ -288,24 +288,21 @@ class _Solver:
             if info != 0:
                 out[:] = math.nan
                 return
-            if self.single:
-                PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store,
-                                   self.piv_store, y_store, out)
-                if self._refine(rhs, out):
-                    return
-                # the single-precision factors do not contract here: double from now on
-                self.single = False
-                self.lu_store = np.empty(self.lu_store.shape)
-                self.solve_rhs(rhs, y_store, out, fresh=True)
-                return
+            refine = self.single  # a fresh solve from single factors: to double precision
         else:
             if self.budget is not None:
                 self.budget.spend(chord_flops(self.n, self.m), count=False)
             PK.forward_solve(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
                              rhs, y_store)
             self.chord_solves += 1
+            refine = False  # a chord step: its contraction test judges the frozen factors
         PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
                            y_store, out)
+        if refine and not self._refine(rhs, out):
+            # the single-precision factors do not contract here: double from now on
+            self.single = False
+            self.lu_store = np.empty(self.lu_store.shape)
+            self.solve_rhs(rhs, y_store, out, fresh=True)
 
     def _refine(self, rhs: np.ndarray, out: np.ndarray) -> bool:
         """Iterative refinement of out ~ J^{-1} rhs (single-precision factors of this J)
@@ -1476,21 +1473,16 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
         tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
         t = meas["tail"]
         ok, gamma_error = levels.add(math.log(amp), _Tail(tail, t.rho, t.top, t.harmonics))
-        # a brentq root that is not a zero of the top force closed on a fold or a lost
-        # orbit: the margin's slope there says nothing of where a zero would be (at a fold
-        # it is infinite), so the level has no onset; one within brentq's resolution of
-        # zero is uncertain by the margin left over the slope
+        # a brentq root that is not a zero of the top force: no onset at this level, or
+        # one uncertain by the margin left there (``_root_error``)
         root_margin = search.root_margin
-        if abs(root_margin) > max(BRENT_ROOT_TOL, 100.0 * BRENT_FRACTION * rtol):
-            root_error = math.inf
-        else:
-            root_error = abs(root_margin) / log_slope if log_slope > 0 else math.inf
-        if root_margin != 0.0:
+        root_error = _root_error(root_margin, log_slope, rtol)
+        if root_error:
             gamma_error += root_error
             ok = ok and gamma_error <= rtol
         if not auto or ok or h >= MAX_HARMONICS:
             if not auto:
-                gamma_error = tail + (root_error if root_margin != 0.0 else 0.0)
+                gamma_error = tail + root_error
             break
         h = _next_harmonics(h, meas["tail"].harmonics_for(rtol * log_slope))
         start_w, start_amp = w, amp
@@ -1501,7 +1493,7 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
     converged = bool(orbit.converged and gamma_error <= rtol and orbit.stable is not False
                      and orbit.contacts_hold)
     message = orbit.message
-    if gamma_error > rtol and root_margin != 0.0 and root_error > rtol:
+    if gamma_error > rtol and root_error > rtol:
         message = (f"brentq closed where the orbit solve starts to fail with the top force "
                    f"at {root_margin:+.3g} g, not zero: a fold or a lost orbit, not the "
                    "onset")
@@ -1528,6 +1520,18 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
                       converged=converged, message=message, error_bound=gamma_error,
                       log_slope=log_slope, wall_time=time.perf_counter() - wall0,
                       calibration=float(calibration), next_harmonics=int(next_h))
+
+
+def _root_error(root_margin: float, log_slope: float, rtol: float) -> float:
+    """Relative Gamma_c error of a level from the top force left at its root (in g):
+    0 for a Newton root (0 left); inf for a brentq root beyond BRENT_ROOT_TOL and 100 x
+    brentq's tolerance (it closed on a fold or a lost orbit, where the margin's slope says
+    nothing of a zero: at a fold it is infinite); else the margin over the slope."""
+    if root_margin == 0.0:
+        return 0.0
+    if abs(root_margin) > max(BRENT_ROOT_TOL, 100.0 * BRENT_FRACTION * rtol):
+        return math.inf
+    return abs(root_margin) / log_slope if log_slope > 0 else math.inf
 
 
 def _failed_onset(column, omega, why, iterations, factorizations, wall0) -> OnsetOrbit:
