@@ -565,6 +565,32 @@ def test_floquet_multiplier_matches_the_decay_of_a_perturbed_orbit_in_time():
     assert abs(rate / orbit.floquet_max - 1) < 0.10, (rate, orbit.floquet_max)
 
 
+@pytest.mark.parametrize("n, beta, omega", [(8, 127.0, 120.0), (30, 127.0, 120.0),
+                                             (30, 10.0, 120.0), (60, 127.0, 50.0)])
+def test_floquet_multiplier_of_a_small_orbit_is_the_linear_columns(n, beta, omega):
+    """At Gamma = 1e-6 the tangent dynamics is the damped linear column's (stiffness and
+    damping chains at the static overlaps), whose multipliers are exp(lambda T) with
+    lambda the eigenvalues of its companion matrix. N = 8 takes the dense monodromy,
+    N >= 30 ARPACK on the matrix-free one."""
+    from shakenv.models.periodic.orbit import FLOQUET_MARGIN
+
+    col = Column(n_beads=n, beta=beta)
+    k, c = col.linear_stiffnesses, np.asarray(col.linear_dampings)
+
+    def chain(x):
+        m = np.diag(x + np.append(x[1:], 0.0))
+        return m - np.diag(x[1:], 1) - np.diag(x[1:], -1)
+
+    companion = np.block([[np.zeros((n, n)), np.eye(n)], [-chain(k), -chain(c)]])
+    exact = float(np.max(np.abs(np.exp(np.linalg.eigvals(companion) * 2 * np.pi / omega))))
+    orbit = periodic_orbit(col, Drive.from_froude(1e-6, omega))
+    # SDIRK2 at >= 64 steps per mode-1 period errs by up to ~4e-4 in |mu| here (second
+    # order); the stability verdict needs it well inside FLOQUET_MARGIN = 1e-3, and near
+    # |mu| = 1 (weak damping, where the verdict is close) within 1e-4
+    tol = 1e-4 if exact > 0.9 else 0.5 * FLOQUET_MARGIN
+    assert abs(orbit.floquet_max - exact) < tol, (orbit.floquet_max, exact)
+
+
 # ------------------------------------------------------------------ refusals
 def test_bad_input_names_the_parameter():
     with pytest.raises(ValueError, match="amplitude"):

@@ -446,24 +446,6 @@ def resample(f, m_new, out):
 
 # --------------------------------------------------------------------------- Floquet
 @njit(cache=True)
-def _chain_solve(n, diag_c, off_c, rhs, out):
-    """Solve the symmetric tridiagonal chain system (diag, off) x = rhs (Thomas)."""
-    cp = np.empty(n)
-    dp = np.empty(n)
-    beta = diag_c[0]
-    cp[0] = off_c[0] / beta if n > 1 else 0.0
-    dp[0] = rhs[0] / beta
-    for j in range(1, n):
-        beta = diag_c[j] - off_c[j - 1] * cp[j - 1]
-        if j < n - 1:
-            cp[j] = off_c[j] / beta
-        dp[j] = (rhs[j] - off_c[j - 1] * dp[j - 1]) / beta
-    out[n - 1] = dp[n - 1]
-    for j in range(n - 2, -1, -1):
-        out[j] = dp[j] - cp[j] * out[j + 1]
-
-
-@njit(cache=True)
 def _apply_chain(n, kk, x, out):
     """out = K x for the chain matrix of contact coefficients kk (N,), bead 0 fixed.
 
@@ -478,57 +460,133 @@ def _apply_chain(n, kk, x, out):
 
 
 @njit(cache=True)
-def _stage(n, h, kk, cc, zp, zv, p_out, v_out, diag_c, off_c, rhs, tmp):
+def tangent_coefficients(delta, xi_static, load, damp_static, omega, steps, shift, floor):
+    """a_k, b_k of the tangent dynamics at tau_s = 2 pi (s + shift) / steps, (steps, N).
+
+    delta (N, M) are the contact overlaps on the collocation samples; between them they
+    are the trigonometric interpolant (and d delta / dt its derivative). 1 + e is floored
+    at ``floor`` (> 0): on the interpolant it can dip below its smallest sample, even
+    below zero where the top overlap nearly vanishes, where sqrt(1 + e) -> 0 would make a
+    overflow and the tangent solve divide by zero.
+    """
+    n, m = delta.shape
+    hmax = (m - 1) // 2
+    cs = np.empty((hmax, steps))
+    sn = np.empty((hmax, steps))
+    for s in range(steps):
+        tau = 2.0 * math.pi * (s + shift) / steps
+        for h in range(hmax):
+            cs[h, s] = math.cos((h + 1) * tau)
+            sn[h, s] = math.sin((h + 1) * tau)
+    # delta(tau) = c_0 + 2 Re sum_h c_h e^{i h tau}, its tau-derivative 2 Re sum i h c_h ...
+    c0 = np.empty(n)
+    cr = np.empty((n, hmax))
+    ci = np.empty((n, hmax))
+    hr = np.empty((n, hmax))
+    hi = np.empty((n, hmax))
+    for k in range(n):
+        c = trig_coefficients(np.ascontiguousarray(delta[k]))
+        c0[k] = c[0].real
+        for h in range(hmax):
+            cr[k, h] = 2.0 * c[h + 1].real
+            ci[k, h] = 2.0 * c[h + 1].imag
+            hr[k, h] = (h + 1) * omega * cr[k, h]
+            hi[k, h] = (h + 1) * omega * ci[k, h]
+    d = cr @ cs - ci @ sn  # (N, steps)
+    dd = -(hr @ sn + hi @ cs)
+    a = np.empty((steps, n))
+    b = np.empty((steps, n))
+    for k in range(n):
+        inv_xi = 1.0 / xi_static[k]
+        for s in range(steps):
+            sq = math.sqrt(max(1.0 + (c0[k] + d[k, s]) * inv_xi, floor))
+            a[s, k] = (1.5 * load[k] * sq * inv_xi
+                       + 0.5 * damp_static[k] * dd[k, s] * inv_xi / sq)
+            b[s, k] = damp_static[k] * sq
+    return a, b
+
+
+@njit(cache=True)
+def tangent_factors(a_s, b_s, h):
+    """The implicit stage's chain matrices I + h C + h² K at every step, Thomas-factored
+    once for all the vectors propagated through them (``propagate_tangent``).
+
+    Returns (off, cp, inv_beta), each (steps, N): the off-diagonal, the eliminated
+    super-diagonal and the reciprocal pivots of (I + h C(t_s) + h² K(t_s)), where
+    C = chain(b), K = chain(a) (``_apply_chain``)."""
+    steps, n = a_s.shape
+    off = np.zeros((steps, n))
+    cp = np.zeros((steps, n))
+    inv_beta = np.empty((steps, n))
+    diag = np.empty(n)
+    for s in range(steps):
+        kk = a_s[s]
+        cc = b_s[s]
+        for j in range(n):
+            diag[j] = 1.0 + h * cc[j] + h * h * kk[j]
+            if j + 1 < n:
+                diag[j] += h * cc[j + 1] + h * h * kk[j + 1]
+                off[s, j] = -(h * cc[j + 1] + h * h * kk[j + 1])
+        beta = diag[0]
+        inv_beta[s, 0] = 1.0 / beta
+        if n > 1:
+            cp[s, 0] = off[s, 0] / beta
+        for j in range(1, n):
+            beta = diag[j] - off[s, j - 1] * cp[s, j - 1]
+            inv_beta[s, j] = 1.0 / beta
+            if j < n - 1:
+                cp[s, j] = off[s, j] / beta
+    return off, cp, inv_beta
+
+
+@njit(cache=True)
+def _stage(n, h, kk, off, cp, inv_beta, zp, zv, p_out, v_out, rhs, tmp):
     """Implicit stage Y = Z + h A(t) Y of p' = v, v' = -K p - C v:
-    (I + h C + h² K) v = Zv - h K Zp,  p = Zp + h v."""
-    for j in range(n):
-        diag_c[j] = 1.0 + h * cc[j] + h * h * kk[j]
-        if j + 1 < n:
-            diag_c[j] += h * cc[j + 1] + h * h * kk[j + 1]
-            off_c[j] = -(h * cc[j + 1] + h * h * kk[j + 1])
+    (I + h C + h² K) v = Zv - h K Zp (its chain factored: ``tangent_factors``),
+    p = Zp + h v."""
     _apply_chain(n, kk, zp, tmp)
-    for j in range(n):
-        rhs[j] = zv[j] - h * tmp[j]
-    _chain_solve(n, diag_c, off_c, rhs, v_out)
+    # forward elimination, then back substitution (Thomas)
+    rhs[0] = (zv[0] - h * tmp[0]) * inv_beta[0]
+    for j in range(1, n):
+        rhs[j] = (zv[j] - h * tmp[j] - off[j - 1] * rhs[j - 1]) * inv_beta[j]
+    v_out[n - 1] = rhs[n - 1]
+    for j in range(n - 2, -1, -1):
+        v_out[j] = rhs[j] - cp[j] * v_out[j + 1]
     for j in range(n):
         p_out[j] = zp[j] + h * v_out[j]
 
 
 @njit(cache=True)
-def propagate_tangent(a_s1, b_s1, a_s2, b_s2, h, p, v):
+def propagate_tangent(a_s1, f1, a_s2, f2, h, p, v):
     """One period of the tangent (linearised) dynamics by L-stable SDIRK2, in place.
 
     The tangent system is p_j'' = dF_{j-1} - dF_j, dF_k = a_k(t) q_k + b_k(t) q_k',
-    q_k = p_k - p_{k+1} (p_0 = 0: the table is prescribed). a_s1/b_s1 (S, N) hold the
-    coefficients at the first stage times t_n + gamma h, a_s2/b_s2 at t_n + h.
+    q_k = p_k - p_{k+1} (p_0 = 0: the table is prescribed). a_s1 (S, N) holds the
+    stiffness coefficients at the first stage times t_n + gamma h, a_s2 at t_n + h; f1 and
+    f2 the stages' factored chains there (``tangent_factors`` of (a, b) with gamma h).
     Alexander's two-stage SDIRK (gamma = 1 - 1/sqrt 2) is second order and L-stable, so
     heavily damped modes get multipliers near 0, not the -1 of the trapezoidal rule.
     """
     steps, n = a_s1.shape
     g = 1.0 - 1.0 / math.sqrt(2.0)
     gh = g * h
-    diag_c = np.empty(n)
-    off_c = np.empty(max(n - 1, 1))
+    inv_gh = 1.0 / gh
+    off1, cp1, ib1 = f1
+    off2, cp2, ib2 = f2
     rhs = np.empty(n)
     tmp = np.empty(n)
     p1 = np.empty(n)
     v1 = np.empty(n)
     zp = np.empty(n)
     zv = np.empty(n)
-    f1p = np.empty(n)
-    f1v = np.empty(n)
     for s in range(steps):
         # stage 1: Y1 = z + g h f(Y1)
-        _stage(n, gh, a_s1[s], b_s1[s], p, v, p1, v1, diag_c, off_c, rhs, tmp)
-        # f(Y1) = (v1, -K p1 - C v1) = (Y1 - z) / (g h)
+        _stage(n, gh, a_s1[s], off1[s], cp1[s], ib1[s], p, v, p1, v1, rhs, tmp)
+        # stage 2: Y2 = z + (1-g) h f(Y1) + g h f(Y2), f(Y1) = (Y1 - z) / (g h)
         for j in range(n):
-            f1p[j] = (p1[j] - p[j]) / gh
-            f1v[j] = (v1[j] - v[j]) / gh
-        # stage 2: Y2 = z + (1-g) h f(Y1) + g h f(Y2)
-        for j in range(n):
-            zp[j] = p[j] + (1.0 - g) * h * f1p[j]
-            zv[j] = v[j] + (1.0 - g) * h * f1v[j]
-        _stage(n, gh, a_s2[s], b_s2[s], zp, zv, p, v, diag_c, off_c, rhs, tmp)
+            zp[j] = p[j] + (1.0 - g) * h * ((p1[j] - p[j]) * inv_gh)
+            zv[j] = v[j] + (1.0 - g) * h * ((v1[j] - v[j]) * inv_gh)
+        _stage(n, gh, a_s2[s], off2[s], cp2[s], ib2[s], zp, zv, p, v, rhs, tmp)
 
 
 # --------------------------------------------------------------------------- checks

@@ -980,25 +980,14 @@ def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
     """a_k, b_k of the tangent dynamics at tau = 2 pi (i + shift) / steps, (steps, N)."""
     s = sol.solver
     s.state(sol.w, sol.amp)
-    c = np.array([PK.trig_coefficients(np.ascontiguousarray(s.delta[k])) for k in range(s.n)])
-    hmax = (s.m - 1) // 2
-    tau = 2.0 * math.pi * (np.arange(steps) + shift) / steps
-    h = np.arange(1, hmax + 1)
-    ph = np.exp(1j * np.outer(tau, h))  # (steps, H)
-    delta = c[:, 0].real[None, :] + 2.0 * np.real(ph @ c[:, 1:].T)
-    ddelta = 2.0 * np.real((1j * h[None, :] * ph) @ c[:, 1:].T) * s.omega
     # Between the samples the trigonometric interpolant of the overlap can dip below its
     # smallest sampled value, even below zero where the top overlap nearly vanishes (weak
     # damping at onset: 1 + e ~ 1e-8 on the samples of a 30-bead column at beta = 15).
     # There the Hertz coefficients are floored at half the smallest sampled overlap, not
     # at 0 (where sqrt(1 + e) -> 0 made a overflow and the tangent solve divide by zero).
-    floor = 0.5 * float(np.min(1.0 + s.delta / s.xi[:, None]))
-    e = delta / s.xi[None, :]
-    sq = np.sqrt(np.maximum(1.0 + e, max(floor, 1e-300)))
-    a = (1.5 * s.load[None, :] * sq / s.xi[None, :]
-         + 0.5 * s.damp[None, :] * ddelta / (s.xi[None, :] * sq))
-    b = s.damp[None, :] * sq
-    return np.ascontiguousarray(a), np.ascontiguousarray(b)
+    floor = max(0.5 * float(np.min(1.0 + s.delta / s.xi[:, None])), 1e-300)
+    return PK.tangent_coefficients(s.delta, s.xi, s.load, s.damp, s.omega, steps, shift,
+                                   floor)
 
 
 #: an orbit is called stable when its largest Floquet multiplier is below 1 - this
@@ -1032,20 +1021,23 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
     a1, b1 = _tangent_coefficients(sol, steps, gam)
     a2, b2 = _tangent_coefficients(sol, steps, 1.0)
     h = 2.0 * math.pi / s.omega / steps
+    # the stages' chain matrices factored once for every vector ARPACK propagates
+    try:
+        f1 = PK.tangent_factors(a1, b1, gam * h)
+        f2 = PK.tangent_factors(a2, b2, gam * h)
+    except ZeroDivisionError:  # a singular stage matrix: the propagation breaks down
+        return math.nan
 
     def mono(z: np.ndarray) -> np.ndarray:
         z = np.asarray(z, dtype=np.float64).ravel()
         p = z[:n].copy()
         v = z[n:].copy()
-        PK.propagate_tangent(a1, b1, a2, b2, h, p, v)
+        PK.propagate_tangent(a1, f1, a2, f2, h, p, v)
         return np.concatenate([p, v])
 
     dim = 2 * n
     if dim <= 24:
-        try:
-            mat = np.column_stack([mono(col) for col in np.eye(dim)])
-        except ZeroDivisionError:
-            return math.nan
+        mat = np.column_stack([mono(col) for col in np.eye(dim)])
         if not np.all(np.isfinite(mat)):
             return math.nan
         return float(np.max(np.abs(np.linalg.eigvals(mat))))
@@ -1056,7 +1048,7 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
     try:
         vals = eigs(op, k=2, which="LM", return_eigenvectors=False, tol=1e-4,
                     ncv=min(dim - 1, 10), v0=np.ones(dim))
-    except (ZeroDivisionError, ArpackNoConvergence):
+    except ArpackNoConvergence:
         return math.nan  # _make_orbit reports the stability as not determined
     return float(np.max(np.abs(vals)))
 
