@@ -774,16 +774,26 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     return res
 
 
+def _cores() -> int:
+    """The cores this process may run on."""
+    import os
+
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else (os.cpu_count() or 1))
+
+
 def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | None = None,
                    progress: bool = True, **kw) -> list[CriticalResult]:
     """``critical_froude`` over many frequencies, with a progress bar.
 
     Where the model (or ``auto``'s choice) solves its thresholds directly and can continue
     them (``Model.threshold_curve``: the periodic model), the frequencies are swept in
-    order, each onset warm-started from its neighbour; points that do not converge there
-    are redone by ``critical_froude``. Otherwise the searches are independent and run in a
-    thread pool (the numba kernel releases the GIL), ``workers`` threads (default: the
-    number of cores). Keyword arguments go to ``critical_froude``. Results are in the
+    order in runs of consecutive frequencies, each onset warm-started from its
+    neighbour, the runs on ``workers`` forked processes (Linux; the curve does not depend
+    on their number); points that do not converge there are redone by
+    ``critical_froude``. Otherwise the searches are independent and run in a thread pool
+    (the numba kernel releases the GIL), ``workers`` threads. ``workers`` defaults to the
+    number of cores. Keyword arguments go to ``critical_froude``. Results are in the
     order of ``omegas``.
     """
     om = np.atleast_1d(check_omega(omegas, allow_zero=False)).astype(float)
@@ -795,7 +805,9 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
     rtol = kw.get("rtol", 1e-3)
     check_criterion(criterion)
     bar = progress_bar(total=om.size, desc="critical curve", unit="omega", enabled=progress)
-    curve = mdl.threshold_curve(column, om, criterion, rtol, progress=bar)
+    if workers is None:
+        workers = _cores()
+    curve = mdl.threshold_curve(column, om, criterion, rtol, progress=bar, workers=workers)
     if curve is not None:
         t_share = 0.0
         for i, thr in enumerate(curve):
@@ -804,11 +816,6 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
                 t_share += thr.wall_time
     todo = [i for i, r in enumerate(out) if r is None]
     if todo:
-        if workers is None:
-            import os
-
-            workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                          else (os.cpu_count() or 1))
         kw2 = {**kw, "model": mdl}
         kw2.pop("model_options", None)
         kw2.pop("sim_options", None)

@@ -522,6 +522,26 @@ def test_continuation_in_omega_reproduces_independent_onsets():
         assert r.converged and abs(r.gamma / single.gamma - 1) < 1e-7
 
 
+def test_a_curve_on_forked_workers_is_the_serial_curve():
+    # the runs of CURVE_RUN frequencies each start fresh, so the curve must not depend on
+    # the workers: bit for bit, in the order of the frequencies given (shuffled here),
+    # and a run's first onset is the independent one
+    from analysis.critical import critical_curve
+    from shakenv.models.periodic import CURVE_RUN
+
+    om = np.geomspace(60.0, 300.0, 2 * CURVE_RUN + 5)[::-1].copy()
+    np.random.default_rng(0).shuffle(om)
+    kw = dict(criterion="force", model="periodic", rtol=1e-4, progress=False)
+    serial = critical_curve(PAPER, om, workers=1, **kw)
+    forked = critical_curve(PAPER, om, workers=2, **kw)
+    assert [r.omega for r in forked] == list(om)
+    assert [r.gamma for r in forked] == [r.gamma for r in serial]
+    assert all(r.converged for r in forked)
+    first = float(np.sort(om)[CURVE_RUN])
+    alone = onset_orbit(PAPER, first, rtol=1e-4)
+    assert next(r for r in forked if r.omega == first).gamma == alone.gamma
+
+
 # ------------------------------------------------------------------ Floquet
 def test_floquet_multiplier_matches_the_decay_of_a_perturbed_orbit_in_time():
     """Start the time-domain kernel on the orbit plus a small perturbation: the distance to

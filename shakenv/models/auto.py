@@ -77,7 +77,7 @@ class AutoModel(Model):
         return ordered or self.candidates[-1:]
 
     def threshold_curve(self, column: Column, omegas, criterion: str, rtol: float,
-                        progress=None):
+                        progress=None, workers: int = 1):
         """The frequencies whose first candidate can continue (the periodic model) are
         swept by its ``threshold_curve``; the others are left to the caller (None)."""
         om = [float(w) for w in omegas]
@@ -90,7 +90,7 @@ class AutoModel(Model):
         for idx in groups.values():
             c = firsts[idx[0]]
             curve = c.threshold_curve(column, [om[i] for i in idx], criterion, rtol,
-                                      progress=progress)
+                                      progress=progress, workers=workers)
             if curve is None:
                 continue
             any_curve = True

@@ -14,6 +14,9 @@ Callers (the critical search, the env, sweeps, scoring) look models up in
 from __future__ import annotations
 
 import math
+import multiprocessing
+import sys
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -232,10 +235,11 @@ class Model:
         return None
 
     def threshold_curve(self, column: Column, omegas, criterion: str, rtol: float,
-                        progress=None) -> list[Threshold | None] | None:
+                        progress=None, workers: int = 1) -> list[Threshold | None] | None:
         """Thresholds at many frequencies by continuation, or None (no continuation:
         the caller solves each frequency on its own). Entries may be None where this
-        model does not answer; ``progress`` (a tqdm bar) is advanced per frequency."""
+        model does not answer; ``progress`` (a tqdm bar) is advanced per frequency;
+        ``workers``: processes the model may use (``fork_pool``)."""
         return None
 
     def threshold_candidates(self, column: Column, omega: float, criterion: str,
@@ -243,3 +247,15 @@ class Model:
         """The models that answer this model's thresholds, in the order to try them (a
         plain model: itself; ``auto``: the cheap ones whose bound meets rtol first)."""
         return [self]
+
+
+def fork_pool(workers: int) -> ProcessPoolExecutor | None:
+    """A pool of ``workers`` forked processes, or None where one process must do (one
+    worker; not Linux, where fork is the safe default; a daemonic process, which may
+    have no children: a dask worker, an SB3 SubprocVecEnv). Forked workers inherit the
+    compiled kernels, so they start in milliseconds; the model is pickled to them."""
+    if workers <= 1 or not sys.platform.startswith("linux") \
+            or multiprocessing.current_process().daemon:
+        return None
+    return ProcessPoolExecutor(max_workers=workers,
+                               mp_context=multiprocessing.get_context("fork"))

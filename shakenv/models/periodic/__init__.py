@@ -9,12 +9,13 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict
+from concurrent.futures import as_completed
 
 import numpy as np
 
 from shakenv.column import Column, check_positive
 from shakenv.drive import Drive
-from shakenv.models.base import Answer, Model, Threshold, check_criterion
+from shakenv.models.base import Answer, Model, Threshold, check_criterion, fork_pool
 from shakenv.models.linear import linear_response
 from shakenv.models.periodic.orbit import (
     HOLD_TOLERANCE,
@@ -48,6 +49,11 @@ FUTILE_SWING = 4.0
 #: 9-38 rad/s: 55 s continued against 9.4 s fresh, H 55-200); above (40-400 rad/s,
 #: H <= 48) it saves two thirds of the eliminations
 CONTINUE_MAX_HARMONICS = 64
+#: ``threshold_curve`` continues along runs of this many consecutive frequencies, each
+#: run from a fresh onset, so that runs can go to separate processes; fixed (not set by
+#: the number of workers), so a curve is the same whatever the workers. A fresh start
+#: costs about two continued onsets at 40-400 rad/s (one more level of harmonics)
+CURVE_RUN = 25
 
 
 class PeriodicModel(Model):
@@ -271,36 +277,64 @@ class PeriodicModel(Model):
                          cost=float(on.factorizations), detail=on)
 
     def threshold_curve(self, column: Column, omegas, criterion: str, rtol: float,
-                        progress=None) -> list[Threshold | None]:
-        """Onsets by continuation in w0: the frequencies in increasing order, each onset
-        started from its neighbour's (orbit and Gamma) when the two lie within 25 % in
-        w0 and the neighbour needed at most CONTINUE_MAX_HARMONICS harmonics
-        (``onset_orbit(guess=...)``); unsupported frequencies give None."""
+                        progress=None, workers: int = 1) -> list[Threshold | None]:
+        """Onsets by continuation in w0: the frequencies in increasing order, in runs of
+        CURVE_RUN; within a run each onset starts from its neighbour's (orbit and Gamma)
+        when the two lie within 25 % in w0 and the neighbour needed at most
+        CONTINUE_MAX_HARMONICS harmonics (``onset_orbit(guess=...)``); unsupported
+        frequencies give None. ``workers`` > 1: the runs go to that many forked
+        processes (Linux, outside daemonic processes; else one after the other), the
+        lowest frequencies, the costliest, first; the answers do not depend on it."""
         check_criterion(criterion)
         om = [float(w) for w in omegas]
         out: list[Threshold | None] = [None] * len(om)
+        todo = []
+        for i in sorted(range(len(om)), key=lambda k: om[k]):
+            if self.supports(column, om[i], criterion) is None:
+                todo.append(i)
+            elif progress is not None:
+                progress.update(1)
+        runs = [todo[k:k + CURVE_RUN] for k in range(0, len(todo), CURVE_RUN)]
+        pool = fork_pool(min(workers, len(runs)))
+        if pool is None:
+            for run in runs:
+                for i, thr in zip(run, self._continued(column, [om[i] for i in run],
+                                                          criterion, rtol), strict=True):
+                    out[i] = thr
+                    if progress is not None:
+                        progress.update(1)
+            return out
+        with pool:
+            futures = {pool.submit(self._continued, column, [om[i] for i in run], criterion,
+                                   rtol): run
+                       for run in runs}
+            for fut in as_completed(futures):
+                run = futures[fut]
+                for i, thr in zip(run, fut.result(), strict=True):
+                    out[i] = thr
+                if progress is not None:
+                    progress.update(len(run))
+        return out
+
+    def _continued(self, column: Column, omegas: list[float], criterion: str,
+                   rtol: float) -> list[Threshold]:
+        """Onsets at increasing, supported frequencies, each continued from the last."""
+        out = []
         prev = None
         prev_w = None
-        for i in sorted(range(len(om)), key=lambda k: om[k]):
-            w = om[i]
-            if self.supports(column, w, criterion) is not None:
-                if progress is not None:
-                    progress.update(1)
-                continue
+        for w in omegas:
             guess = prev if (prev is not None and abs(math.log(w / prev_w)) < 0.25
                              and prev.orbit.harmonics <= CONTINUE_MAX_HARMONICS) else None
             on = onset_orbit(column, w, rtol=rtol, harmonics=self.config["harmonics"],
                              stability=self.config["stability"], guess=guess)
             if math.isfinite(on.gamma):
                 prev, prev_w = on, w
-            out[i] = Threshold(gamma=on.gamma, amplitude=on.amplitude,
-                               bracket=(on.amplitude, on.amplitude), converged=on.converged,
-                               error_bound=on.error_bound, model=self.name,
-                               criterion=criterion, omega=w, message=on.message,
-                               wall_time=on.wall_time, evaluations=1,
-                               cost=float(on.factorizations), detail=on)
-            if progress is not None:
-                progress.update(1)
+            out.append(Threshold(gamma=on.gamma, amplitude=on.amplitude,
+                                 bracket=(on.amplitude, on.amplitude),
+                                 converged=on.converged, error_bound=on.error_bound,
+                                 model=self.name, criterion=criterion, omega=w,
+                                 message=on.message, wall_time=on.wall_time, evaluations=1,
+                                 cost=float(on.factorizations), detail=on))
         return out
 
     def margin_bound(self, column, drive, criterion="force") -> float:
