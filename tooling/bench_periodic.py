@@ -6,7 +6,8 @@ Tables (no timed asserts; every ratio against a baseline measured in the same pr
    several rtol against the time-domain search (brent on ``shakenv.simulate``'s margin),
    errors against a periodic reference at rtol 1e-10 that the time-domain search
    confirms to its own accuracy.
-2. The critical curve at 200 frequencies over 40-400 rad/s by continuation in w0, and
+2. The critical curve at 200 frequencies over 40-400 rad/s by continuation in w0 (in one
+   process, and on every core), and
    apart the frequencies of the issue's grid (200 over 5-400 rad/s) between 10 and
    40 rad/s, where the onset orbit needs 55-200 harmonics (under ~9 rad/s more than
    200: the time domain's range, see the README).
@@ -66,31 +67,41 @@ def _speed_table(col: Column, quick: bool) -> tuple[list[str], float]:
     return lines, ref
 
 
-def _curve_table(col: Column, quick: bool) -> list[str]:
-    n = 40 if quick else 200
-    om = np.geomspace(CURVE_FROM, 400.0, n)
+def _timed_curve(col: Column, om, workers: int) -> tuple[list, float]:
     t0 = time.perf_counter()
     res = critical_curve(col, om, criterion="force", model="periodic", rtol=1e-4,
-                         progress=False)
-    wall = time.perf_counter() - t0
+                         progress=False, workers=workers)
+    return res, time.perf_counter() - t0
+
+
+def _curve_table(col: Column, quick: bool) -> list[str]:
+    """The curve in one process and on every core (``critical_curve``'s forked runs of
+    continuation; the same answers, bit for bit)."""
+    from analysis.critical import _cores
+
+    cores = _cores()
+    n = 40 if quick else 200
+    om = np.geomspace(CURVE_FROM, 400.0, n)
+    res, wall = _timed_curve(col, om, 1)
+    _, wall_par = _timed_curve(col, om, cores)
     ok = sum(r.converged for r in res)
     i = int(np.argmin([r.gamma if r.converged else np.inf for r in res]))
     lines = [f"Critical curve (force criterion, periodic model, rtol 1e-4): {n} frequencies "
-             f"over {CURVE_FROM:g}-400 rad/s (log-spaced) in {wall:.2f} s by continuation in "
-             f"w0; {ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
+             f"over {CURVE_FROM:g}-400 rad/s (log-spaced) by continuation in w0 in "
+             f"{wall:.2f} s in one process, {wall_par:.2f} s on {cores} worker processes; "
+             f"{ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
              f"{res[i].omega:.1f} rad/s."]
     # below CURVE_FROM, at the density of 200 frequencies over 5-400 rad/s (the issue's
     # grid), from 10 rad/s: under ~9 rad/s onsets need more than 200 harmonics
     low = [w for w in np.geomspace(5.0, 400.0, 200) if LOW_CURVE_FROM <= w < CURVE_FROM]
     low = low[::8] if quick else low
-    t0 = time.perf_counter()
-    res = critical_curve(col, low, criterion="force", model="periodic", rtol=1e-4,
-                         progress=False)
-    wall = time.perf_counter() - t0
+    res, wall = _timed_curve(col, low, 1)
+    _, wall_par = _timed_curve(col, low, cores)
     ok = sum(r.converged for r in res)
     lines.append(f"The same below {CURVE_FROM:g} rad/s: {len(low)} frequencies over "
                  f"{LOW_CURVE_FROM:g}-{CURVE_FROM:g} rad/s (those of 200 log-spaced over "
-                 f"5-400 rad/s) in {wall:.2f} s; {ok}/{len(low)} converged.")
+                 f"5-400 rad/s) in {wall:.2f} s in one process, {wall_par:.2f} s on "
+                 f"{cores} workers; {ok}/{len(low)} converged.")
     return lines
 
 

@@ -258,8 +258,10 @@ def forward_solve(a, b, dt_mat, lu_store, piv_store, rhs, y_store):
     the a, b it was given): O(N M²) instead of O(N M³)."""
     nr, n, m = rhs.shape
     gy = np.empty(m)
-    for r in range(nr):
-        for j in range(n - 1, -1, -1):
+    # bead outer, right-hand side inner: each pivot block's factors are read once for all
+    # of them (each right-hand side's arithmetic is the same as one at a time)
+    for j in range(n - 1, -1, -1):
+        for r in range(nr):
             v = y_store[r, j]
             v[:] = rhs[r, j]
             if j + 1 < n:
@@ -278,7 +280,8 @@ def back_substitute(a, b, dt_mat, lu_store, piv_store, y_store, out):
     dp = np.empty(m)
     for r in range(nr):
         out[r, 0] = y_store[r, 0]
-        for j in range(1, n):
+    for j in range(1, n):  # bead outer: as in forward_solve
+        for r in range(nr):
             p = out[r, j - 1]
             g = out[r, j]
             _matvec(dt_mat, p, dp)
