@@ -51,9 +51,11 @@ FUTILE_SWING = 4.0
 CONTINUE_MAX_HARMONICS = 64
 #: ``threshold_curve`` continues along runs of this many consecutive frequencies, each
 #: run from a fresh onset, so that runs can go to separate processes; fixed (not set by
-#: the number of workers), so a curve is the same whatever the workers. A fresh start
-#: costs about two continued onsets at 40-400 rad/s (one more level of harmonics)
-CURVE_RUN = 25
+#: the number of workers), so a curve is the same whatever the workers. Measured on the
+#: paper's column, rtol 1e-4, 2 cores: 200 onsets over 40-400 rad/s 3.6 s as one run,
+#: 3.8 s in runs of 12 and 2.1 s on 2 workers; the 63 of them over 10-40 rad/s 26.6 s and
+#: 14.3 s (runs of 25 balanced them worse: 19.2 s)
+CURVE_RUN = 12
 
 
 class PeriodicModel(Model):
