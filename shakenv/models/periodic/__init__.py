@@ -301,10 +301,9 @@ class PeriodicModel(Model):
         if pool is None:
             for run in runs:
                 for i, thr in zip(run, self._continued(column, [om[i] for i in run],
-                                                          criterion, rtol), strict=True):
+                                                          criterion, rtol, progress),
+                                  strict=True):
                     out[i] = thr
-                    if progress is not None:
-                        progress.update(1)
             return out
         with pool:
             futures = {pool.submit(self._continued, column, [om[i] for i in run], criterion,
@@ -319,8 +318,9 @@ class PeriodicModel(Model):
         return out
 
     def _continued(self, column: Column, omegas: list[float], criterion: str,
-                   rtol: float) -> list[Threshold]:
-        """Onsets at increasing, supported frequencies, each continued from the last."""
+                   rtol: float, progress=None) -> list[Threshold]:
+        """Onsets at increasing, supported frequencies, each continued from the last
+        (``progress`` advanced per onset)."""
         out = []
         prev = None
         prev_w = None
@@ -337,6 +337,8 @@ class PeriodicModel(Model):
                                  model=self.name, criterion=criterion, omega=w,
                                  message=on.message, wall_time=on.wall_time, evaluations=1,
                                  cost=float(on.factorizations), detail=on))
+            if progress is not None:
+                progress.update(1)
         return out
 
     def margin_bound(self, column, drive, criterion="force") -> float:
