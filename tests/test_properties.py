@@ -225,6 +225,13 @@ test_theory_never_nan_slow = pytest.mark.slow(_settings(300, slow=True)(
     given(physical_column, omega_values, bad_omega)(_prop_theory)))
 
 
+def test_theory_at_a_huge_frequency_overflows_to_inf_without_a_warning():
+    # found by the slow run (2026-12-18): one bead, beta = 1 m²/s at 2.2e5 rad/s; the
+    # scaled Bessel factor came out finite just below the float limit and the Gamma(3/5)
+    # factor overflowed it with a RuntimeWarning
+    _prop_theory((1, 0.6135112075158956, 109904.53800572951, 1.0), 220563.0, math.nan)
+
+
 # ----------------------------------------------------------------------------- critical
 def _prop_critical_models(col_args, omega, model, criterion, rtol):
     n, length, kappa, beta = col_args

@@ -42,7 +42,8 @@ def inverse_response(column: Column, omega):
     float or ndarray (shape of ``omega``)
     """
     om = check_omega(omega)
-    val = gamma_fn(0.6) * abs_scaled_bessel(bessel_argument(column, om))
+    with np.errstate(over="ignore"):  # beyond the float range R^{-1} is inf, never NaN
+        val = gamma_fn(0.6) * abs_scaled_bessel(bessel_argument(column, om))
     return float(val) if np.ndim(val) == 0 else val
 
 
