@@ -91,6 +91,13 @@ def _curve_table(col: Column, quick: bool) -> list[str]:
              f"{wall:.2f} s in one process, {wall_par:.2f} s on {cores} worker processes; "
              f"{ok}/{n} converged; minimum Gamma_c = {res[i].gamma:.5f} at "
              f"{res[i].omega:.1f} rad/s."]
+    # each continued onset against an independent one at rtol 1e-8
+    ref = [onset_orbit(col, float(w), rtol=1e-8, stability=False).gamma for w in om]
+    err = np.array([abs(r.gamma / g - 1) for r, g in zip(res, ref, strict=True)])
+    est = np.array([r.error_bound for r in res])
+    lines.append(f"Against independent onsets at rtol 1e-8: largest error {err.max():.1e}, "
+                 f"{int(np.sum(err > 1e-4))} beyond rtol; {int(np.sum(err > est))} beyond "
+                 f"their own error estimate, by up to {np.max(err / est):.1f}x.")
     # below CURVE_FROM, at the density of 200 frequencies over 5-400 rad/s (the issue's
     # grid), from 10 rad/s: under ~9 rad/s onsets need more than 200 harmonics
     low = [w for w in np.geomspace(5.0, 400.0, 200) if LOW_CURVE_FROM <= w < CURVE_FROM]
