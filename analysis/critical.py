@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
+from analysis.machine import available_cores
 from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response
 from shakenv.column import ParameterTypeError, check_positive, show
@@ -774,14 +775,6 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     return res
 
 
-def _cores() -> int:
-    """The cores this process may run on."""
-    import os
-
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-               else (os.cpu_count() or 1))
-
-
 def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | None = None,
                    progress: bool = True, **kw) -> list[CriticalResult]:
     """``critical_froude`` over many frequencies, with a progress bar.
@@ -806,7 +799,7 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
     check_criterion(criterion)
     bar = progress_bar(total=om.size, desc="critical curve", unit="omega", enabled=progress)
     if workers is None:
-        workers = _cores()
+        workers = available_cores()
     curve = mdl.threshold_curve(column, om, criterion, rtol, progress=bar, workers=workers)
     if curve is not None:
         t_share = 0.0

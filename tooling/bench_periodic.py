@@ -30,6 +30,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from analysis.critical import critical_curve, critical_froude
+from analysis.machine import available_cores
 from shakenv import Column, Drive
 from shakenv.models.periodic.orbit import onset_orbit
 from shakenv.models.timedomain.simulate import plan_simulation, stability_limits
@@ -77,9 +78,7 @@ def _timed_curve(col: Column, om, workers: int) -> tuple[list, float]:
 def _curve_table(col: Column, quick: bool) -> list[str]:
     """The curve in one process and on every core (``critical_curve``'s forked runs of
     continuation; the same answers, bit for bit)."""
-    from analysis.critical import _cores
-
-    cores = _cores()
+    cores = available_cores()
     n = 40 if quick else 200
     om = np.geomspace(CURVE_FROM, 400.0, n)
     res, wall = _timed_curve(col, om, 1)

@@ -573,7 +573,7 @@ def propagate_tangent(a_s1, f1, a_s2, f2, h, p, v):
     steps, n = a_s1.shape
     g = 1.0 - 1.0 / math.sqrt(2.0)
     gh = g * h
-    inv_gh = 1.0 / gh
+    c21 = (1.0 - g) / g  # stage 2 takes (1 - g) h f(Y1) = c21 (Y1 - z)
     off1, cp1, ib1 = f1
     off2, cp2, ib2 = f2
     rhs = np.empty(n)
@@ -587,8 +587,8 @@ def propagate_tangent(a_s1, f1, a_s2, f2, h, p, v):
         _stage(n, gh, a_s1[s], off1[s], cp1[s], ib1[s], p, v, p1, v1, rhs, tmp)
         # stage 2: Y2 = z + (1-g) h f(Y1) + g h f(Y2), f(Y1) = (Y1 - z) / (g h)
         for j in range(n):
-            zp[j] = p[j] + (1.0 - g) * h * ((p1[j] - p[j]) * inv_gh)
-            zv[j] = v[j] + (1.0 - g) * h * ((v1[j] - v[j]) * inv_gh)
+            zp[j] = p[j] + c21 * (p1[j] - p[j])
+            zv[j] = v[j] + c21 * (v1[j] - v[j])
         _stage(n, gh, a_s2[s], off2[s], cp2[s], ib2[s], zp, zv, p, v, rhs, tmp)
 
 
