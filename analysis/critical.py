@@ -30,7 +30,7 @@ from scipy.optimize import brentq
 from analysis.machine import available_cores
 from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response
-from shakenv.column import ParameterTypeError, check_positive, show
+from shakenv.column import ParameterTypeError, check_int, check_positive, show
 from shakenv.models import MODELS, Model, get_model
 from shakenv.models.base import Answer, check_criterion
 from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
@@ -798,8 +798,8 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
     rtol = kw.get("rtol", 1e-3)
     check_criterion(criterion)
     bar = progress_bar(total=om.size, desc="critical curve", unit="omega", enabled=progress)
-    if workers is None:
-        workers = available_cores()
+    workers = available_cores() if workers is None else check_int(
+        "workers", workers, minimum=1, what="processes or threads for the curve")
     curve = mdl.threshold_curve(column, om, criterion, rtol, progress=bar, workers=workers)
     if curve is not None:
         t_share = 0.0

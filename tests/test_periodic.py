@@ -540,6 +540,8 @@ def test_a_curve_on_forked_workers_is_the_serial_curve():
     first = float(np.sort(om)[CURVE_RUN])
     alone = onset_orbit(PAPER, first, rtol=1e-4)
     assert next(r for r in forked if r.omega == first).gamma == alone.gamma
+    with pytest.raises(ValueError, match="workers"):
+        critical_curve(PAPER, om, workers=0, **kw)
 
 
 # ------------------------------------------------------------------ Floquet
