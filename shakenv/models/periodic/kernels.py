@@ -112,9 +112,15 @@ def contact_state(w, amp, cos_tau, xi_static, load, damp_static, dt_mat, delta, 
                 return lo
             s = math.sqrt(1.0 + e)
             force[k, i] = sk * e * (1.0 + (1.0 + e) / (s + 1.0)) + dk * s * ddelta[k, i]
-            a[k, i] = 1.5 * sk * s * inv_xi + 0.5 * dk * ddelta[k, i] * inv_xi / s
-            b[k, i] = dk * s
+            a[k, i], b[k, i] = _hertz_derivatives(sk, dk, inv_xi, s, ddelta[k, i])
     return lo
+
+
+@njit(cache=True)
+def _hertz_derivatives(sk, dk, inv_xi, s, ddelta):
+    """(dF/d delta (1/s²), dF/d delta' (1/s)) of one contact at sqrt(1 + e) = s and
+    d delta / dt = ddelta (the collocation Jacobian's and the tangent dynamics')."""
+    return 1.5 * sk * s * inv_xi + 0.5 * dk * ddelta * inv_xi / s, dk * s
 
 
 @njit(cache=True)
@@ -503,9 +509,8 @@ def tangent_coefficients(delta, xi_static, load, damp_static, omega, steps, shif
         inv_xi = 1.0 / xi_static[k]
         for s in range(steps):
             sq = math.sqrt(max(1.0 + (c0[k] + d[k, s]) * inv_xi, floor))
-            a[s, k] = (1.5 * load[k] * sq * inv_xi
-                       + 0.5 * damp_static[k] * dd[k, s] * inv_xi / sq)
-            b[s, k] = damp_static[k] * sq
+            a[s, k], b[s, k] = _hertz_derivatives(load[k], damp_static[k], inv_xi, sq,
+                                                  dd[k, s])
     return a, b
 
 
