@@ -692,7 +692,12 @@ def test_aborted_run_reports_finite_margins():
 def test_linear_response_static_limit(n_beads):
     for beta in (0.0, 127.0):
         wk = linear_response(Column.paper(n_beads).replace(beta=beta), 0.0, full=True)
-        assert np.max(np.abs(wk - 1.0)) <= 1e-12  # omega = 0: the column follows rigidly
+        # omega = 0: the column follows rigidly, W_k = 1, up to the rounding of the banded
+        # solve: its forward error is at most the chain's condition number (~N²: the
+        # lowest mode's stiffness falls as 1 / N²) times eps (1.95e-12 at N = 800 with
+        # scipy 1.17's solve_banded, 0.005 N² eps)
+        tol = max(1, n_beads) ** 2 * np.finfo(float).eps
+        assert np.max(np.abs(wk - 1.0)) <= tol
 
 
 @pytest.mark.parametrize("beta", [0.0, 127.0, 1000.0])
