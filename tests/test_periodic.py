@@ -189,6 +189,59 @@ def test_a_bumpy_spectrum_does_not_shrink_the_onset_error_estimate():
         assert r.converged and err <= rtol and err <= r.error_bound, (rtol, err, r)
 
 
+# A weakly damped default-distribution draw (``python -m tooling.estimate_audit --seed 21``,
+# its second column) on the audit's frequency grid, where the estimate erred low.
+WEAK = Column(n_beads=55, length=1.1684984418028856, kappa=26509.72193449642,
+              beta=16.780549053926798)
+WEAK_OMEGAS = np.geomspace(40.0, 400.0, 60)
+
+
+def _reference_error(col: Column, omega: float, gamma: float) -> float:
+    """|Gamma_c / reference - 1| against the onset at rtol 1e-8 (its own estimate stays
+    below 1e-8 on these scenes: asserted; 1/1000 of the errors judged)."""
+    ref = onset_orbit(col, float(omega), rtol=1e-8, stability=False)
+    assert ref.converged and ref.error_bound < 1e-8, ref.message
+    return abs(gamma / ref.gamma - 1)
+
+
+def test_the_level_difference_is_not_shrunk_by_a_convergence_rate():
+    # At 240.8 rad/s the levels used to carry the last difference forward by the ratio of
+    # the last two (as if the error fell geometrically) and claimed 5.6e-6 where the
+    # error is 2.7e-5: the errors of successive levels do not fall at a steady rate here
+    r = onset_orbit(WEAK, float(WEAK_OMEGAS[46]), rtol=1e-4, stability=False)
+    err = _reference_error(WEAK, WEAK_OMEGAS[46], r.gamma)
+    assert r.converged and err <= r.error_bound <= 1e-4, (err, r.error_bound)
+
+
+def test_a_continued_onset_is_checked_on_a_coarser_level():
+    # Along a run of the curve over 260-304 rad/s each onset used to be accepted on one
+    # level with its neighbour's calibration, and the fifth claimed convergence at an
+    # error of 1.03e-4 (rtol 1e-4, estimate 8.1e-5). Every converged claim must hold.
+    from shakenv.models.periodic import PeriodicModel
+
+    om = WEAK_OMEGAS[48:53]
+    curve = PeriodicModel().threshold_curve(WEAK, om, "force", 1e-4)
+    assert all(t.converged for t in curve)
+    for w, t in zip(om, curve, strict=True):
+        err = _reference_error(WEAK, w, t.gamma)
+        assert err <= t.error_bound <= 1e-4, (w, err, t.error_bound)
+
+
+def test_a_coarser_level_added_below_is_judged_as_if_solved_first():
+    # add_below(coarse) after add(fine) gives the estimate of add(coarse), add(fine)
+    tail = lambda est, h: O._Tail(est, 0.5, 0.0, h)  # noqa: E731
+    below = O._Levels(1e-4, prior=(1.0, 0))
+    below.add(0.0, tail(2e-5, 24))
+    ok_b, err_b = below.add_below(3e-5, tail(1e-5, 16))
+    ahead = O._Levels(1e-4, prior=(1.0, 0))
+    ahead.add(3e-5, tail(1e-5, 16))
+    ok_a, err_a = ahead.add(0.0, tail(2e-5, 24))
+    assert (ok_b, err_b) == (ok_a, err_a)
+    # the plain difference (3e-5) against the calibrated tail (2e-5 x 3e-5 / 1e-5)
+    assert err_a == pytest.approx(6e-5)
+    assert ahead.calibration == pytest.approx(3.0)
+
+
 # ------------------------------------------------------------------ onset
 # The time-domain reference runs with a transient of 12 e-folds of the slowest decay of
 # the damped linear column (weakly damped columns need seconds: the default transient of

@@ -673,9 +673,6 @@ def _resample(w: np.ndarray, m_new: int) -> np.ndarray:
 #: the spectrum bumpy; and at w0 = 50 rad/s on the paper's column a resonance just above H
 #: hid from it entirely (docs/physics.md, the periodic-orbit model). Hence two levels.)
 SINGLE_LEVEL_SAFETY = 100.0
-#: A level's spectrum counts as resolved when its fitted geometric decay is below this
-#: (the tail estimate's own test, ``_tail``).
-RESOLVED_RHO = 0.9
 
 
 def _next_harmonics(h: int, predicted: int) -> int:
@@ -687,30 +684,28 @@ class _Levels:
     """Error estimates along a sequence of harmonic levels, calibrated on the scene.
 
     Each level has a value (a margin, or ln A0 at onset), a tail estimate, the fitted
-    decay rho of its spectrum and its H. Once a finer level exists, two estimates of its
-    error are formed and the larger is kept:
+    decay rho of its spectrum and its H. Once a second level exists, two estimates of the
+    newest level's error are formed and the larger is kept:
 
-    * calibrated tail: |value - value_i| measures the error of each coarser level i, and
+    * calibrated tail: |value - value_i| measures the error of each other level i, and
       its ratio to tail_i how far the tail estimate under- or overestimates on this scene;
       the newest tail times the largest such ratio (at least 1);
-    * the difference to the previous level, |value - value_prev|, carried forward by the
-      observed convergence rate |d_k / d_(k-1)| of the successive differences once three
-      levels exist and the two behind d_(k-1) resolved their spectra (fitted decay rho
-      < RESOLVED_RHO; the plain difference otherwise: a fitted spectral decay can hide a
-      resonance of the column just above H, e.g. at w0 = 50 rad/s on the paper's column,
-      where the harmonics 11 and 15 meet its third and fourth modes). A rate measured
-      from an unresolved level is no rate: on N = 13, L = 0.52 m, kappa = 1.6e5 m²/s²,
-      beta = 45 m²/s, 189.6 rad/s the levels H = 8 (rho = 1), 16, 27 gave d = 1.8e-2
-      then 8.5e-5, and carrying the second by their ratio (4e-7) accepted H = 27 at
-      rtol 1e-4 with an estimate of 1.3e-5 where the error was 6.3e-5 (the errors at
-      H = 24, 27, 30 are -3.5e-6, -6.3e-5, +1.7e-5: a bumpy spectrum); at rtol 1e-5
-      the levels 16, 32 (rho = 0.91), 64 accepted H = 64 at 7.9e-7 against an error of
-      2.3e-6, now at the plain difference 6.6e-6.
+    * the difference to the previous level, |value - value_prev|, as it is: the finer
+      level is taken to be no worse than the coarser one, whose error the difference
+      measures. Not carried forward by a convergence rate: on weakly damped columns the
+      error does not fall geometrically from level to level (harmonics meet the column's
+      modes: N = 13, L = 0.52 m, kappa = 1.6e5 m²/s², beta = 45 m²/s, 189.6 rad/s has
+      errors -3.5e-6, -6.3e-5, +1.7e-5 at H = 24, 27, 30), and the carried difference
+      d min(1, d / d_prev) of earlier versions fell up to 4.8 x below the error
+      (``python -m tooling.estimate_audit --seed 21``: N = 55, beta = 16.8, 240.8 rad/s,
+      2.7e-5 against 5.6e-6; docs/physics.md 6.5).
 
     A first level is accepted alone only if its tail is below rtol / SINGLE_LEVEL_SAFETY,
-    or, continuing from a neighbouring scene (``prior``: the calibration ratio and the H
-    that were validated there, on more than one level), if it has at least that H and its
-    tail times that ratio meets rtol.
+    or, continuing from a neighbouring scene (``prior``: the calibration validated there,
+    on more than one level), if it has at least that H and its tail times that ratio meets
+    rtol; ``_onset_search`` then checks such an onset on a coarser level (``add_below``).
+    ``calibration`` is the ratio of the last accepted estimate to its level's raw tail
+    (at least the calibrated tail's ratio): what a neighbour continues with.
     """
 
     def __init__(self, rtol: float, prior: tuple[float, int] | None = None):
@@ -720,7 +715,7 @@ class _Levels:
         self.calibration = math.nan  # the ratio behind the last accepted estimate
 
     def add(self, value: float, tail: _Tail) -> tuple[bool, float]:
-        """Record a level; returns (accept, error estimate)."""
+        """Record a level (finer than the last); returns (accept, error estimate)."""
         est = tail.estimate
         if not self.history:
             self.history.append((value, est, tail.harmonics, tail.rho))
@@ -736,17 +731,18 @@ class _Levels:
         if self.prior is not None:
             ratio = max(ratio, self.prior[0])
         d = abs(value - self.history[-1][0])
-        carried = d
-        resolved = len(self.history) >= 2 and max(self.history[-2][3],
-                                                   self.history[-1][3]) < RESOLVED_RHO
-        if resolved:
-            d_prev = abs(self.history[-1][0] - self.history[-2][0])
-            if d_prev > 0:
-                carried = d * min(1.0, d / d_prev)
         self.history.append((value, est, tail.harmonics, tail.rho))
-        self.calibration = ratio
-        err = max(est * ratio, carried)
+        err = max(est * ratio, d)
+        self.calibration = max(ratio, err / est) if est > 0 else ratio
         return err <= self.rtol, err
+
+    def add_below(self, value: float, tail: _Tail) -> tuple[bool, float]:
+        """Record a coarser level under a single one and judge the single one again, as
+        if the two had been solved in order (the same rules as ``add``)."""
+        (v1, t1, h1, rho1), = self.history
+        self.history = []
+        self.add(value, tail)
+        return self.add(v1, _Tail(t1, rho1, 0.0, h1))
 
 
 def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmonics,
@@ -1465,6 +1461,16 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
         tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
         t = meas["tail"]
         ok, gamma_error = levels.add(math.log(amp), _Tail(tail, t.rho, t.top, t.harmonics))
+        if ok and auto and prior is not None and len(levels.history) == 1:
+            # a continued onset accepted on its first level with the neighbour's
+            # calibration: the answer has not yet been seen not to move with H; solve it
+            # on a coarser level too (cheaper: (2/3)³ of an elimination per step, from
+            # this orbit) and judge the pair as any two levels
+            below, its, facts = _coarser_onset(column, omega, h, w, amp, rtol, budget)
+            iterations += its
+            factorizations += facts
+            ok, gamma_error = (levels.add_below(*below) if below is not None
+                               else (False, gamma_error))
         # a brentq root that is not a zero of the top force: no onset at this level, or
         # one uncertain by the margin left there (``_root_error``)
         root_margin = search.root_margin
@@ -1512,6 +1518,28 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
                       converged=converged, message=message, error_bound=gamma_error,
                       log_slope=log_slope, wall_time=time.perf_counter() - wall0,
                       calibration=float(calibration), next_harmonics=int(next_h))
+
+
+def _coarser_onset(column: Column, omega: float, h: int, w: np.ndarray, amp: float,
+                   rtol: float, budget: _Budget | None):
+    """The onset on the level below H (H / HARMONIC_GROWTH harmonics), by the bordered
+    Newton from the onset (w, amp) at H truncated to it: ((ln A0, tail of ln A0) or None
+    where it fails or there is no coarser level, Newton steps, eliminations)."""
+    h_c = max(MIN_HARMONICS, int(h / HARMONIC_GROWTH))
+    if h_c >= h:
+        return None, 0, 0
+    solver = _Solver(column, omega, 2 * h_c + 1, budget)
+    search = _OnsetSearch(solver, rtol)
+    got = search.bordered_phase(start=(amp, np.ascontiguousarray(_resample(w, solver.m))))
+    if got is None:
+        return None, search.iterations, solver.factorizations
+    w_c, amp_c = got
+    meas = _measure(_Solution(solver, w_c, amp_c, 0, 0, "converged"))
+    log_slope = abs(amp_c * search.slope) / column.gravity
+    t = meas["tail"]
+    tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
+    return ((math.log(amp_c), _Tail(tail, t.rho, t.top, t.harmonics)), search.iterations,
+            solver.factorizations)
 
 
 def _root_error(root_margin: float, log_slope: float, rtol: float) -> float:

@@ -1,0 +1,161 @@
+"""How often the periodic onset's error estimate errs low, on random columns.
+
+Usage: ``python -m tooling.estimate_audit [--seed S] [--columns C] [--freqs F]
+[--rtol R] [--jsonl PATH] [--paper]`` (4 columns x 60 frequencies: ~5 minutes on 2 cores).
+
+Draws ``columns`` columns from the env's default ``ColumnDistribution`` with
+``numpy.random.default_rng(seed)`` (``--paper``: the paper's column instead), and at
+``freqs`` log-spaced frequencies over 40-400 rad/s solves the force onset three ways:
+continued along the curve (``PeriodicModel.threshold_curve``, as ``critical_curve`` does),
+independently (``onset_orbit``), both at ``rtol``, and a reference at rtol 1e-8. Prints,
+for the continued and the independent onsets, how many converged, how many of those
+lie beyond rtol and beyond their own ``error_bound`` (the claim a converged onset makes),
+and the worst cases. The reference's own error is ~1e-8, far below the errors judged.
+Run it on seeds that did not choose a rule before trusting the rule (docs/physics.md 6.5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import time
+
+import numpy as np
+
+from analysis.machine import available_cores, machine_line
+from shakenv import Column
+from shakenv.env.distribution import ColumnDistribution
+from shakenv.models.periodic import PeriodicModel
+from shakenv.models.periodic.orbit import onset_orbit
+
+REF_RTOL = 1e-8
+W_LOW, W_HIGH = 40.0, 400.0
+
+
+def _record(on, wall: float) -> dict:
+    return {"g": on.gamma, "eb": on.error_bound, "conv": bool(on.converged),
+            "H": on.orbit.harmonics, "cal": on.calibration, "fact": on.factorizations,
+            "t": wall}
+
+
+def audit_column(args: tuple[int, Column, np.ndarray, float]) -> list[dict]:
+    """One column's records: continued, independent and reference onsets per frequency."""
+    index, col, omegas, rtol = args
+    t0 = time.perf_counter()
+    curve = PeriodicModel().threshold_curve(col, omegas, "force", rtol, workers=1)
+    t_curve = time.perf_counter() - t0
+    out = []
+    for w, thr in zip(omegas, curve, strict=True):
+        rec = {"column": index, "N": col.n_beads, "L": col.length, "kappa": col.kappa,
+               "beta": col.beta, "w": float(w)}
+        if thr is None:
+            continue
+        rec["continued"] = _record(thr.detail, thr.wall_time)
+        t1 = time.perf_counter()
+        rec["independent"] = _record(onset_orbit(col, float(w), rtol=rtol, stability=False),
+                                     time.perf_counter() - t1)
+        ref = onset_orbit(col, float(w), rtol=REF_RTOL, stability=False)
+        rec["ref"] = {"g": ref.gamma, "eb": ref.error_bound, "conv": bool(ref.converged)}
+        rec["curve_wall"] = t_curve
+        out.append(rec)
+    return out
+
+
+def _usable(ref: dict, rtol: float) -> bool:
+    """A reference judges an onset at rtol where its own estimate is below rtol / 100
+    (weakly damped columns reach the H cap before 1e-8; their references to ~1e-6 still
+    resolve the errors judged, ~1e-5..1e-4)."""
+    return bool(np.isfinite(ref["g"]) and ref["eb"] <= rtol / 100)
+
+
+def _error(rec: dict, kind: str) -> float:
+    """|Gamma_c / reference - 1| less the reference's own estimate (the part of the
+    difference the reference cannot account for)."""
+    return max(0.0, abs(rec[kind]["g"] / rec["ref"]["g"] - 1) - rec["ref"]["eb"])
+
+
+def summary(records: list[dict], rtol: float) -> list[str]:
+    n_ref = sum(_usable(r["ref"], rtol) for r in records)
+    lines = [f"{n_ref} of {len(records)} frequencies have a usable reference (its estimate "
+             f"<= rtol / 100); over those:", "",
+             "| onsets | converged | beyond rtol | beyond own estimate | worst err/est | "
+             "largest error |", "|---|---|---|---|---|---|"]
+    for kind in ("continued", "independent"):
+        ok = [r for r in records if r[kind]["conv"] and _usable(r["ref"], rtol)]
+        err = np.array([_error(r, kind) for r in ok])
+        est = np.array([r[kind]["eb"] for r in ok])
+        if not ok:
+            lines.append(f"| {kind} | 0 | | | | |")
+            continue
+        lines.append(f"| {kind} | {len(ok)}/{n_ref} | {int(np.sum(err > rtol))} | "
+                     f"{int(np.sum(err > est))} | {np.max(err / est):.2f} | "
+                     f"{err.max():.2e} |")
+    lines.append("")
+    lines.append("Worst ratios error / estimate (converged):")
+    rows = []
+    for r in records:
+        for kind in ("continued", "independent"):
+            x = r[kind]
+            if x["conv"] and _usable(r["ref"], rtol):
+                e = _error(r, kind)
+                rows.append((e / x["eb"], e, kind, r, x))
+    rows.sort(key=lambda t: -t[0])
+    for ratio, e, kind, r, x in rows[:8]:
+        lines.append(f"  {ratio:5.2f}x  err {e:.2e} est {x['eb']:.2e}  {kind:11s} N={r['N']} "
+                     f"L={r['L']:.4f} kappa={r['kappa']:.0f} beta={r['beta']:.2f} "
+                     f"w0={r['w']:.1f} H={x['H']} cal={x['cal']:.3g}")
+    for kind in ("continued", "independent"):
+        t = sum(r[kind]["t"] for r in records)
+        f = sum(r[kind]["fact"] for r in records)
+        lines.append(f"{kind}: {t:.1f} s of onsets, {f} eliminations")
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=21)
+    ap.add_argument("--columns", type=int, default=4)
+    ap.add_argument("--freqs", type=int, default=60)
+    ap.add_argument("--rtol", type=float, default=1e-4)
+    ap.add_argument("--paper", action="store_true", help="the paper's column only")
+    ap.add_argument("--jsonl", default=None, help="write one JSON record per onset here")
+    ap.add_argument("--summary", default=None, metavar="JSONL",
+                    help="only summarise the records of an earlier run")
+    a = ap.parse_args(argv)
+    if a.summary:
+        with open(a.summary) as fh:
+            print("\n".join(summary([json.loads(x) for x in fh], a.rtol)))
+        return 0
+    om = np.geomspace(W_LOW, W_HIGH, a.freqs)
+    if a.paper:
+        cols = [Column()]
+    else:
+        rng = np.random.default_rng(a.seed)
+        dist = ColumnDistribution()
+        cols = [dist.sample(rng) for _ in range(a.columns)]
+    t0 = time.perf_counter()
+    jobs = [(i, c, om, a.rtol) for i, c in enumerate(cols)]
+    procs = min(available_cores(), len(jobs))
+    if procs > 1:
+        with multiprocessing.get_context("fork").Pool(procs) as pool:
+            parts = pool.map(audit_column, jobs, chunksize=1)
+    else:
+        parts = [audit_column(j) for j in jobs]
+    records = [r for p in parts for r in p]
+    print(machine_line())
+    print(f"{len(cols)} column(s) ({'paper' if a.paper else f'seed {a.seed}'}), "
+          f"{a.freqs} frequencies over {W_LOW:g}-{W_HIGH:g} rad/s, rtol {a.rtol:g}, "
+          f"reference rtol {REF_RTOL:g}: {time.perf_counter() - t0:.0f} s")
+    for c in cols:
+        print(f"  N={c.n_beads} L={c.length:.4f} kappa={c.kappa:.0f} beta={c.beta:.2f}")
+    print("\n".join(summary(records, a.rtol)))
+    if a.jsonl:
+        with open(a.jsonl, "w") as fh:
+            for r in records:
+                fh.write(json.dumps(r) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
