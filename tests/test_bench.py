@@ -111,3 +111,27 @@ def test_crosscheck_env_verdicts_agree_with_the_time_domain_on_one_column():
         assert cells[1].strip() in ENV_MODELS
         assert int(cells[2]) == 4 and int(cells[4]) == 0, rows
     assert sum(int(c[3]) for c in body) > 0  # the check compared something
+
+
+def test_estimate_audit_counts_claims_against_its_references():
+    # python -m tooling.estimate_audit on a strongly damped column of seed 41 (N = 34,
+    # beta = 894 m²/s) at three frequencies: every converged onset, continued or alone,
+    # lies within its own error estimate of the rtol-1e-8 reference (the audit's claim),
+    # and the summary counts them so.
+    import numpy as np
+
+    from shakenv import Column
+    from tooling.estimate_audit import audit_column, summary
+
+    col = Column(n_beads=34, length=0.544, kappa=39281.0, beta=894.0)
+    recs = audit_column((0, col, np.array([150.0, 160.0, 170.0]), 1e-4))
+    assert len(recs) == 3
+    for r in recs:
+        for kind in ("continued", "independent"):
+            x = r[kind]
+            assert x["conv"], r
+            assert abs(x["g"] / r["ref"]["g"] - 1) <= x["eb"] + r["ref"]["eb"], r
+    table = summary(recs, 1e-4)
+    assert table[0].startswith("3 of 3 frequencies have a usable reference")
+    assert table[4].startswith("| continued | 3/3 | 0 | 0 |"), table
+    assert table[5].startswith("| independent | 3/3 | 0 | 0 |"), table

@@ -1072,14 +1072,18 @@ class OnsetOrbit:
     wall_time : float
         Seconds.
     error_bound : float
-        Estimated relative error of Gamma_c from the harmonics' truncation: the orbit's
-        margin truncation error over ``log_slope``.
+        Estimated relative error of Gamma_c from the harmonics' truncation, from two or
+        more levels of harmonics (``_Levels``: the larger of the calibrated tail and the
+        difference to the level below; one level only where its tail is below
+        rtol / SINGLE_LEVEL_SAFETY). An estimate, not a bound: on random weakly damped
+        columns 0-2 % of converged onsets lie beyond it, up to ~8x, where two levels agree
+        by chance (``python -m tooling.estimate_audit``; docs/physics.md 6.5).
     log_slope : float
         |d margin / d ln A0| at onset (how fast the margin falls through zero).
     calibration : float
-        How far the spectral tail estimate under- or overestimated on this scene (the
-        ratio behind ``error_bound``; NaN where a single level was trusted alone): a
-        continuation to a neighbouring frequency starts from it.
+        ``error_bound`` over the raw spectral tail estimate of the accepted level (how
+        far the tail under- or overestimated on this scene; NaN where a single level was
+        trusted alone): a continuation to a neighbouring frequency starts from it.
     next_harmonics : int
         The H this onset's calibrated tail predicts for rtol / 2 (where a continuation
         to a neighbouring frequency starts; at least 0.6 times this onset's H).
