@@ -135,3 +135,19 @@ def test_estimate_audit_counts_claims_against_its_references():
     assert table[0].startswith("3 of 3 frequencies have a usable reference")
     assert table[4].startswith("| continued | 3/3 | 0 | 0 |"), table
     assert table[5].startswith("| independent | 3/3 | 0 | 0 |"), table
+
+
+def test_estimate_audit_margins_hold_their_estimate_on_a_damped_column():
+    # --margins: 12 drives below onset on the same strongly damped column; each orbit's
+    # margin at rtol 1e-4 lies within its truncation estimate of the orbit at rtol 1e-9
+    from shakenv import Column
+    from tooling.estimate_audit import MARGIN_DRIVES, audit_margins, margin_summary
+
+    col = Column(n_beads=34, length=0.544, kappa=39281.0, beta=894.0)
+    recs = audit_margins((5, col, (0.3, 0.98), 1e-4))
+    assert len(recs) == MARGIN_DRIVES
+    for r in recs:
+        assert r["conv"] and abs(r["m"] - r["m_ref"]) <= r["est"] + r["est_ref"], r
+    line = margin_summary(recs, 1e-4)[0]
+    assert line.startswith(f"{MARGIN_DRIVES} drives, {MARGIN_DRIVES} converged"), line
+    assert "0 beyond rtol, 0 beyond their own estimate" in line, line

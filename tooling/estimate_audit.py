@@ -12,12 +12,18 @@ for the continued and the independent onsets, how many converged, how many of th
 lie beyond rtol and beyond their own ``error_bound`` (the claim a converged onset makes),
 and the worst cases. The reference's own error is ~1e-8, far below the errors judged.
 Run it on seeds that did not choose a rule before trusting the rule (docs/physics.md 6.5).
+
+``--margins [--near]``: the orbit's margins instead (``periodic_orbit``'s
+``truncation_error``): on each of ``columns`` draws, 12 drives at random w0 over
+40-400 rad/s and Gamma a random fraction 0.3-0.98 (``--near``: 0.9-0.999) of the onset
+there, the orbit at rtol 1e-4 against the orbit at rtol 1e-9.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing
 import time
 
@@ -112,6 +118,48 @@ def summary(records: list[dict], rtol: float) -> list[str]:
     return lines
 
 
+MARGIN_DRIVES = 12
+
+
+def audit_margins(args: tuple[int, Column, tuple[float, float], float]) -> list[dict]:
+    """One column's margin records: MARGIN_DRIVES drives below onset, each orbit at rtol
+    against the orbit at rtol 1e-9 (drives whose onset does not converge are skipped)."""
+    from shakenv import Drive
+    from shakenv.models.periodic.orbit import periodic_orbit
+
+    seed, col, (lo, hi), rtol = args
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(MARGIN_DRIVES):
+        w = math.exp(rng.uniform(math.log(W_LOW), math.log(W_HIGH)))
+        on = onset_orbit(col, w, rtol=1e-3, stability=False)
+        frac = rng.uniform(lo, hi)
+        if not on.converged:
+            continue
+        d = Drive.from_froude(frac * on.gamma, w)
+        o = periodic_orbit(col, d, rtol=rtol, stability=False)
+        ref = periodic_orbit(col, d, rtol=1e-9, stability=False)
+        out.append({"N": col.n_beads, "beta": col.beta, "w": w, "frac": frac,
+                    "m": o.margin_force, "est": o.truncation_error, "conv": o.converged,
+                    "m_ref": ref.margin_force, "est_ref": ref.truncation_error})
+    return out
+
+
+def margin_summary(records: list[dict], rtol: float) -> list[str]:
+    ok = [r for r in records if r["conv"] and math.isfinite(r["m_ref"])
+          and r["est_ref"] <= rtol / 100]
+    err = [max(0.0, abs(r["m"] - r["m_ref"]) - r["est_ref"]) for r in ok]
+    beyond = [(e / r["est"], e, r) for e, r in zip(err, ok, strict=True) if e > r["est"]]
+    lines = [f"{len(records)} drives, {len(ok)} converged with a usable reference: "
+             f"{sum(e > rtol for e in err)} beyond rtol, {len(beyond)} beyond their own "
+             f"estimate" + (f" (up to {max(b[0] for b in beyond):.1f}x)" if beyond else "")
+             + (f"; largest error {max(err):.2e} (g)" if err else "")]
+    for ratio, e, r in sorted(beyond, key=lambda b: -b[0])[:8]:
+        lines.append(f"  {ratio:5.2f}x  err {e:.2e} est {r['est']:.2e}  N={r['N']} "
+                     f"beta={r['beta']:.1f} w0={r['w']:.1f} Gamma/Gamma_c={r['frac']:.3f}")
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=21)
@@ -120,6 +168,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rtol", type=float, default=1e-4)
     ap.add_argument("--paper", action="store_true", help="the paper's column only")
     ap.add_argument("--jsonl", default=None, help="write one JSON record per onset here")
+    ap.add_argument("--margins", action="store_true",
+                    help="audit the orbit's margins (periodic_orbit) instead of onsets")
+    ap.add_argument("--near", action="store_true",
+                    help="--margins: drives at 0.9-0.999 of the onset (else 0.3-0.98)")
     ap.add_argument("--summary", default=None, metavar="JSONL",
                     help="only summarise the records of an earlier run")
     a = ap.parse_args(argv)
@@ -135,14 +187,27 @@ def main(argv=None) -> int:
         dist = ColumnDistribution()
         cols = [dist.sample(rng) for _ in range(a.columns)]
     t0 = time.perf_counter()
-    jobs = [(i, c, om, a.rtol) for i, c in enumerate(cols)]
+    if a.margins:
+        span = (0.9, 0.999) if a.near else (0.3, 0.98)
+        func = audit_margins
+        jobs = [(1000 * a.seed + i, c, span, a.rtol) for i, c in enumerate(cols)]
+    else:
+        func = audit_column
+        jobs = [(i, c, om, a.rtol) for i, c in enumerate(cols)]
     procs = min(available_cores(), len(jobs))
     if procs > 1:
         with multiprocessing.get_context("fork").Pool(procs) as pool:
-            parts = pool.map(audit_column, jobs, chunksize=1)
+            parts = pool.map(func, jobs, chunksize=1)
     else:
-        parts = [audit_column(j) for j in jobs]
+        parts = [func(j) for j in jobs]
     records = [r for p in parts for r in p]
+    if a.margins:
+        print(machine_line())
+        print(f"Margins: {len(cols)} column(s) (seed {a.seed}), {MARGIN_DRIVES} drives each "
+              f"at Gamma / Gamma_c in {span}, rtol {a.rtol:g} against rtol 1e-9: "
+              f"{time.perf_counter() - t0:.0f} s")
+        print("\n".join(margin_summary(records, a.rtol)))
+        return 0
     print(machine_line())
     print(f"{len(cols)} column(s) ({'paper' if a.paper else f'seed {a.seed}'}), "
           f"{a.freqs} frequencies over {W_LOW:g}-{W_HIGH:g} rad/s, rtol {a.rtol:g}, "
