@@ -1076,7 +1076,7 @@ class OnsetOrbit:
         more levels of harmonics (``_Levels``: the larger of the calibrated tail and the
         difference to the level below; one level only where its tail is below
         rtol / SINGLE_LEVEL_SAFETY). An estimate, not a bound: on random weakly damped
-        columns 0-2 % of converged onsets lie beyond it, up to ~8x, where two levels agree
+        columns 0-2.4 % of converged onsets lie beyond it, up to ~8x, where two levels agree
         by chance (``python -m tooling.estimate_audit``; docs/physics.md 6.5).
     log_slope : float
         |d margin / d ln A0| at onset (how fast the margin falls through zero).
