@@ -1459,12 +1459,9 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
             solver.solve2()
             factorizations += 1
             slope = solver.margin_slope(solver.top_min()[1], -solver.sol[1])
-        # relative error of Gamma_c from the margin's truncation error and the margin's
-        # slope in ln A0 at onset (the margin falls by |A0 dm/dA0| per unit ln A0)
-        log_slope = abs(amp * slope) / g
-        tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
-        t = meas["tail"]
-        ok, gamma_error = levels.add(math.log(amp), _Tail(tail, t.rho, t.top, t.harmonics))
+        log_slope, ln_tail = _ln_amp_tail(meas, amp, slope, g)
+        tail = ln_tail.estimate
+        ok, gamma_error = levels.add(math.log(amp), ln_tail)
         if ok and auto and prior is not None and len(levels.history) == 1:
             # a continued onset accepted on its first level with the neighbour's
             # calibration: the answer has not yet been seen not to move with H; solve it
@@ -1539,11 +1536,18 @@ def _coarser_onset(column: Column, omega: float, h: int, w: np.ndarray, amp: flo
         return None, search.iterations, solver.factorizations
     w_c, amp_c = got
     meas = _measure(_Solution(solver, w_c, amp_c, 0, 0, "converged"))
-    log_slope = abs(amp_c * search.slope) / column.gravity
+    _, ln_tail = _ln_amp_tail(meas, amp_c, search.slope, column.gravity)
+    return (math.log(amp_c), ln_tail), search.iterations, solver.factorizations
+
+
+def _ln_amp_tail(meas: dict, amp: float, slope: float, g: float) -> tuple[float, _Tail]:
+    """At an onset: |d margin / d ln A0| (units of g) and the truncation tail of ln A0,
+    the margin's truncation error over that slope (the margin falls by |A0 dm/dA0| per
+    unit ln A0), for ``_Levels``."""
+    log_slope = abs(amp * slope) / g
     t = meas["tail"]
-    tail = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
-    return ((math.log(amp_c), _Tail(tail, t.rho, t.top, t.harmonics)), search.iterations,
-            solver.factorizations)
+    est = meas["truncation_error"] / log_slope if log_slope > 0 else math.inf
+    return log_slope, _Tail(est, t.rho, t.top, t.harmonics)
 
 
 def _root_error(root_margin: float, log_slope: float, rtol: float) -> float:
