@@ -710,7 +710,7 @@ class _Levels:
 
     def __init__(self, rtol: float, prior: tuple[float, int] | None = None):
         self.rtol = rtol
-        self.history: list[tuple[float, float, int, float]] = []  # (value, tail, H, rho)
+        self.history: list[tuple[float, _Tail]] = []  # (value, its tail), coarse first
         self.prior = prior
         self.calibration = math.nan  # the ratio behind the last accepted estimate
 
@@ -718,20 +718,20 @@ class _Levels:
         """Record a level (finer than the last); returns (accept, error estimate)."""
         est = tail.estimate
         if not self.history:
-            self.history.append((value, est, tail.harmonics, tail.rho))
+            self.history.append((value, tail))
             if self.prior is not None and tail.harmonics >= self.prior[1]:
                 ratio = max(1.0, self.prior[0])
                 self.calibration = ratio
                 return est * ratio <= self.rtol, est * ratio
             return est <= self.rtol / SINGLE_LEVEL_SAFETY, est
         ratio = 1.0
-        for v, t, _, _ in self.history:
-            if t > 0 and math.isfinite(t):
-                ratio = max(ratio, abs(value - v) / t)
+        for v, t in self.history:
+            if t.estimate > 0 and math.isfinite(t.estimate):
+                ratio = max(ratio, abs(value - v) / t.estimate)
         if self.prior is not None:
             ratio = max(ratio, self.prior[0])
         d = abs(value - self.history[-1][0])
-        self.history.append((value, est, tail.harmonics, tail.rho))
+        self.history.append((value, tail))
         err = max(est * ratio, d)
         self.calibration = max(ratio, err / est) if est > 0 else ratio
         return err <= self.rtol, err
@@ -739,10 +739,10 @@ class _Levels:
     def add_below(self, value: float, tail: _Tail) -> tuple[bool, float]:
         """Record a coarser level under a single one and judge the single one again, as
         if the two had been solved in order (the same rules as ``add``)."""
-        (v1, t1, h1, rho1), = self.history
+        (single,) = self.history
         self.history = []
         self.add(value, tail)
-        return self.add(v1, _Tail(t1, rho1, 0.0, h1))
+        return self.add(*single)
 
 
 def _solve_adaptive(column: Column, omega: float, amp: float, rtol: float, harmonics,
