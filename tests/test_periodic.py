@@ -641,12 +641,17 @@ def test_floquet_multiplier_matches_the_decay_of_a_perturbed_orbit_in_time():
 
 
 @pytest.mark.parametrize("n, beta, omega", [(8, 127.0, 120.0), (30, 127.0, 120.0),
-                                             (30, 10.0, 120.0), (60, 127.0, 50.0)])
+                                             (30, 10.0, 120.0), (60, 127.0, 50.0),
+                                             (30, 0.1, 300.0), (60, 0.3, 300.0)])
 def test_floquet_multiplier_of_a_small_orbit_is_the_linear_columns(n, beta, omega):
     """At Gamma = 1e-6 the tangent dynamics is the damped linear column's (stiffness and
     damping chains at the static overlaps), whose multipliers are exp(lambda T) with
     lambda the eigenvalues of its companion matrix. N = 8 takes the dense monodromy,
-    N >= 30 ARPACK on the matrix-free one."""
+    N >= 30 ARPACK on the matrix-free one. At beta = 0.1-0.3 m²/s the weakly damped
+    modes' multipliers crowd the unit circle (0.97-0.9996 for the lowest five), where a
+    two-value Arnoldi settled on the wrong ones (0.9848 against 0.99964 at N = 30,
+    beta = 0.1: a "stable" verdict for an orbit inside the margin) and the stability
+    verdict must follow the exact multiplier."""
     from shakenv.models.periodic.orbit import FLOQUET_MARGIN
 
     col = Column(n_beads=n, beta=beta)
@@ -664,6 +669,8 @@ def test_floquet_multiplier_of_a_small_orbit_is_the_linear_columns(n, beta, omeg
     # |mu| = 1 (weak damping, where the verdict is close) within 1e-4
     tol = 1e-4 if exact > 0.9 else 0.5 * FLOQUET_MARGIN
     assert abs(orbit.floquet_max - exact) < tol, (orbit.floquet_max, exact)
+    if abs(exact - (1.0 - FLOQUET_MARGIN)) > tol:
+        assert orbit.stable == (exact < 1.0 - FLOQUET_MARGIN), (orbit.stable, exact)
 
 
 # ------------------------------------------------------------------ refusals

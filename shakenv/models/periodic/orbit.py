@@ -988,6 +988,23 @@ def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
 
 #: an orbit is called stable when its largest Floquet multiplier is below 1 - this
 FLOQUET_MARGIN = 1e-3
+#: ARPACK's tolerance on the leading multipliers (relative residual of each Ritz pair):
+#: 1e-3 errs by <= 6.2e-5 in |mu| (<= 4.3e-4 relative) on 168 orbits of random columns
+#: against the dense monodromy's eigenvalues, below SDIRK2's own ~4e-4, at ~18 maps
+#: per orbit (tol 1e-4 with ncv = 10: ~67, mostly on strongly damped orbits whose tiny
+#: multipliers cluster); within FLOQUET_REFINE of 1, where the verdict is close, the
+#: multipliers are solved again to FLOQUET_TOL_CLOSE
+FLOQUET_TOL = 1e-3
+FLOQUET_REFINE = 0.1
+#: where more than one linear multiplier exceeds FLOQUET_CROWDED (weak damping, or the
+#: overdamped modes' crowd near exp(-T / r) at strong damping and high w0), or the first
+#: pass finds one above 1 - FLOQUET_REFINE, FLOQUET_WIDE_K of them to FLOQUET_TOL_CLOSE:
+#: two Ritz values settled on the wrong multipliers there, up to 8e-2 off at
+#: beta = 0.1-0.3 m²/s (the old tol 1e-4, ncv = 10 up to 3.6e-2 off, a wrong verdict
+#: once); the wide pass was exact to 5e-12 on 60 such orbits, ~42 maps each
+FLOQUET_CROWDED = 0.5
+FLOQUET_WIDE_K = 8
+FLOQUET_TOL_CLOSE = 1e-6
 
 
 def _tangent_steps(sol: _Solution) -> int:
@@ -1004,9 +1021,11 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
 
     The monodromy is one period of the tangent dynamics (``propagate_tangent``: L-stable
     SDIRK2 on ``_tangent_steps`` steps, so that the stiff, heavily damped modes get
-    multipliers near 0); its largest eigenvalues come from ARPACK
-    (scipy.sparse.linalg.eigs) on the matrix-free map, or from the dense monodromy when
-    2N <= 24.
+    multipliers near 0); its largest eigenvalues come from the dense monodromy when
+    2N <= 24, else from ARPACK (scipy.sparse.linalg.eigs) on the matrix-free map: the two
+    largest to FLOQUET_TOL, or, where the linear column's multipliers crowd
+    (``_crowded_multipliers``) or the two found lie within FLOQUET_REFINE of 1, the
+    FLOQUET_WIDE_K largest to FLOQUET_TOL_CLOSE (docs/physics.md 6.7).
     """
     from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
@@ -1031,22 +1050,81 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
         PK.propagate_tangent(a1, f1, a2, f2, h, p, v)
         return np.concatenate([p, v])
 
-    dim = 2 * n
-    if dim <= 24:
+    def dense() -> float:
         mat = np.column_stack([mono(col) for col in np.eye(dim)])
         if not np.all(np.isfinite(mat)):
             return math.nan
         return float(np.max(np.abs(np.linalg.eigvals(mat))))
+
+    dim = 2 * n
+    if dim <= 24:
+        return dense()
     op = LinearOperator((dim, dim), matvec=mono, dtype=np.float64)
-    # the two largest (a complex pair, or a real one): with the spectrum's wide gap (the
-    # decay rates grow like the modes' squared frequencies) ARPACK converges in ~12
-    # matvecs; tol 1e-4 resolves |mu| well inside FLOQUET_MARGIN
+
+    def wide(v0: np.ndarray) -> float:
+        vals = eigs(op, k=FLOQUET_WIDE_K, which="LM", return_eigenvectors=False,
+                    tol=FLOQUET_TOL_CLOSE, ncv=min(dim - 1, 5 * FLOQUET_WIDE_K), v0=v0)
+        return float(np.max(np.abs(vals)))
+
     try:
-        vals = eigs(op, k=2, which="LM", return_eigenvectors=False, tol=1e-4,
-                    ncv=min(dim - 1, 10), v0=np.ones(dim))
+        if _crowded_multipliers(s.column, s.omega):
+            return wide(np.ones(dim))
+        # the two largest (a complex pair, or a real one) to FLOQUET_TOL; where the
+        # verdict is close, again from the first pass's leading vector
+        vals, vecs = eigs(op, k=2, which="LM", tol=FLOQUET_TOL, ncv=min(dim - 1, 12),
+                          v0=np.ones(dim))
+        mods = np.abs(vals)
+        if np.max(mods) <= 1.0 - FLOQUET_REFINE:
+            return float(np.max(mods))
+        lead = vecs[:, int(np.argmax(mods))]
+        return wide(lead.real + lead.imag)
     except ArpackNoConvergence:
         return math.nan  # _make_orbit reports the stability as not determined
-    return float(np.max(np.abs(vals)))
+
+
+def _crowded_multipliers(column: Column, omega: float) -> bool:
+    """Whether more than one of the linear column's Floquet multipliers (a complex pair
+    counted once) exceeds FLOQUET_CROWDED in modulus at this drive frequency: then a
+    two-value Arnoldi can settle on the wrong ones and ``floquet_max`` takes the wide one.
+
+    The linear column has proportional damping (contact damping r times its stiffness),
+    so mode k (w_k) decays at r w_k² / 2 while underdamped (r w_k < 2); an overdamped
+    mode's slow branch decays at (r w_k² / 2)(1 - sqrt(1 - 4 / (r w_k)²)), in
+    (1 / r, 2 / r]: all of them crowd near exp(-T / r). Checked: modes 1 and 2 and that
+    limit (over one period T = 2 pi / omega)."""
+    stiff = column.linear_stiffnesses
+    r = float(column.linear_dampings[-1] / stiff[-1])
+    if r <= 0.0:
+        return True  # undamped: every multiplier on the unit circle
+    period = 2.0 * math.pi / omega
+    low, w_max = _mode_frequencies(column)
+
+    def modulus(wk: float) -> float:
+        a = 0.5 * r * wk * wk
+        if r * wk < 2.0:
+            return math.exp(-a * period)
+        return math.exp(-a * (1.0 - math.sqrt(1.0 - 4.0 / (r * wk) ** 2)) * period)
+
+    mods = [modulus(wk) for wk in low]
+    if r * w_max > 2.0:
+        mods.append(math.exp(-period / r))  # the overdamped modes' crowd
+    return sum(m > FLOQUET_CROWDED for m in mods) > 1
+
+
+@lru_cache(maxsize=64)
+def _mode_frequencies(column: Column) -> tuple[tuple[float, ...], float]:
+    """((w_1, w_2), w_max) in rad/s of the linearised column (bisection, O(N));
+    ((w_1,), w_1) for N = 1."""
+    from scipy.linalg import eigh_tridiagonal
+
+    s = column.linear_stiffnesses
+    if column.n_beads == 1:
+        w = float(math.sqrt(s[0]))
+        return (w,), w
+    diag = s + np.append(s[1:], 0.0)
+    ev = eigh_tridiagonal(diag, -s[1:], eigvals_only=True, select="i", select_range=(0, 1))
+    low = tuple(float(math.sqrt(max(x, 0.0))) for x in ev)
+    return low, float(eigenfrequencies(column, "extremes")[-1])
 
 
 # --------------------------------------------------------------------------- onset
