@@ -648,7 +648,7 @@ def test_floquet_multiplier_of_a_small_orbit_is_the_linear_columns(n, beta, omeg
     damping chains at the static overlaps), whose multipliers are exp(lambda T) with
     lambda the eigenvalues of its companion matrix. N = 8 takes the dense monodromy,
     N >= 30 ARPACK on the matrix-free one. At beta = 0.1-0.3 m²/s the weakly damped
-    modes' multipliers crowd the unit circle (0.97-0.9996 for the lowest five), where a
+    modes' multipliers crowd the unit circle (the lowest five modes' 0.93-0.9996), where a
     two-value Arnoldi settled on the wrong ones (0.9848 against 0.99964 at N = 30,
     beta = 0.1: a "stable" verdict for an orbit inside the margin) and the stability
     verdict must follow the exact multiplier."""
