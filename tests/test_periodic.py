@@ -598,6 +598,34 @@ def test_a_curve_on_forked_workers_is_the_serial_curve():
 
 
 # ------------------------------------------------------------------ Floquet
+@pytest.mark.parametrize("gamma, omega", [(0.3, 40.0), (0.15, 60.0)])
+def test_floquet_multiplier_no_longer_moves_when_the_tangent_steps_are_refined(
+        gamma, omega, monkeypatch):
+    """Weakly damped orbits at moderate amplitude (beta = 3 m²/s, N = 60), where the
+    default tangent steps erred by 5.7e-3 and 2.5e-3 in |mu| (0.9278 against 0.9221,
+    0.9735 against 0.9760). floquet_max promises, above 1 - FLOQUET_REFINE, an error
+    below FLOQUET_STEP_TOL or a tenth of the value's distance from the stability margin.
+    Reference: the same monodromy at 16 and 32 times the steps, Richardson-extrapolated
+    (SDIRK2 is second order; the sequence of doublings converges to ~1e-6 here)."""
+    sols = []
+    kept = O.floquet_max
+
+    def capture(sol, steps=None):
+        sols.append(sol)
+        return kept(sol, steps)
+
+    monkeypatch.setattr(O, "floquet_max", capture)
+    orbit = periodic_orbit(Column(n_beads=60, beta=3.0), Drive.from_froude(gamma, omega),
+                           rtol=1e-4)
+    (sol,) = sols
+    steps = O._tangent_steps(sol)
+    fine, finer = (O._floquet_at(sol, k * steps) for k in (16, 32))
+    ref = finer + (finer - fine) / 3.0
+    allowed = max(O.FLOQUET_STEP_TOL, 0.1 * abs(ref - (1.0 - O.FLOQUET_MARGIN)))
+    assert abs(orbit.floquet_max - ref) <= allowed, (orbit.floquet_max, ref, allowed)
+    assert orbit.stable == (ref < 1.0 - O.FLOQUET_MARGIN)
+
+
 def test_floquet_multiplier_matches_the_decay_of_a_perturbed_orbit_in_time():
     """Start the time-domain kernel on the orbit plus a small perturbation: the distance to
     the orbit after k periods falls like floquet_max^k (the slowest mode dominates)."""

@@ -1005,22 +1005,61 @@ FLOQUET_REFINE = 0.1
 FLOQUET_CROWDED = 0.5
 FLOQUET_WIDE_K = 8
 FLOQUET_TOL_CLOSE = 1e-6
+#: above 1 - FLOQUET_REFINE the tangent steps are doubled (Richardson) until the
+#: correction is below FLOQUET_STEP_TOL (a tenth of FLOQUET_MARGIN) or a tenth of the
+#: value's distance from 1 - FLOQUET_MARGIN, at most FLOQUET_DOUBLINGS times
+FLOQUET_STEP_TOL = 1e-4
+FLOQUET_DOUBLINGS = 3
 
 
 def _tangent_steps(sol: _Solution) -> int:
     """Steps per period of the tangent integration: >= 8 per highest harmonic, >= 64 per
     period of the lowest mode (where multipliers can approach 1: error < 1e-4 there against
-    the exact multipliers of the linear column), >= 64."""
+    the exact multipliers of the linear column, at small amplitude; ``floquet_max``
+    refines the steps where |mu| > 1 - FLOQUET_REFINE), >= 64."""
     s = sol.solver
     w1 = lowest_frequency(s.column)
     return int(max(8 * ((s.m - 1) // 2), math.ceil(64 * w1 / s.omega), 64))
 
 
 def floquet_max(sol: _Solution, steps: int | None = None) -> float:
-    """Largest Floquet multiplier modulus of a converged orbit.
+    """Largest Floquet multiplier modulus of a converged orbit (NaN: not determined).
+
+    With ``steps`` given, one check at that many steps (``_floquet_at``). Else at
+    ``_tangent_steps`` and, where that finds |mu| > 1 - FLOQUET_REFINE, again at twice as
+    many steps, Richardson-extrapolated (SDIRK2 is second order: mu_fine + (mu_fine -
+    mu_coarse) / 3), doubling up to FLOQUET_DOUBLINGS times until the extrapolation's
+    correction is below FLOQUET_STEP_TOL or a tenth of the value's distance from the
+    stability margin. The default steps' error reached 5.7e-3 on weakly damped orbits
+    at moderate amplitude (beta = 3 m²/s, N = 60, 40 rad/s, Gamma = 0.3: 0.9278 against
+    0.9221 converged; at 60 rad/s, Gamma = 0.15, 0.9735 against 0.9760), either side.
+    Not settled: NaN (stability not determined).
+    """
+    if steps is not None:
+        return _floquet_at(sol, steps)
+    steps = _tangent_steps(sol)
+    mu = _floquet_at(sol, steps)
+    if not (math.isfinite(mu) and mu > 1.0 - FLOQUET_REFINE):
+        return mu
+    for _ in range(FLOQUET_DOUBLINGS):
+        steps *= 2
+        finer = _floquet_at(sol, steps)
+        if not math.isfinite(finer):
+            return math.nan
+        extrapolated = finer + (finer - mu) / 3.0
+        correction = abs(extrapolated - finer)
+        if correction <= max(FLOQUET_STEP_TOL,
+                             0.1 * abs(extrapolated - (1.0 - FLOQUET_MARGIN))):
+            return float(extrapolated)
+        mu = finer
+    return math.nan
+
+
+def _floquet_at(sol: _Solution, steps: int) -> float:
+    """Largest Floquet multiplier modulus with the tangent dynamics on ``steps`` steps.
 
     The monodromy is one period of the tangent dynamics (``propagate_tangent``: L-stable
-    SDIRK2 on ``_tangent_steps`` steps, so that the stiff, heavily damped modes get
+    SDIRK2 on ``steps`` equal steps, so that the stiff, heavily damped modes get
     multipliers near 0); its largest eigenvalues come from the dense monodromy when
     2N <= 24, else from ARPACK (scipy.sparse.linalg.eigs) on the matrix-free map: the two
     largest to FLOQUET_TOL, or, where the linear column's multipliers crowd
@@ -1031,7 +1070,6 @@ def floquet_max(sol: _Solution, steps: int | None = None) -> float:
 
     s = sol.solver
     n = s.n
-    steps = steps or _tangent_steps(sol)
     gam = 1.0 - 1.0 / math.sqrt(2.0)
     a1, b1 = _tangent_coefficients(sol, steps, gam)
     a2, b2 = _tangent_coefficients(sol, steps, 1.0)
