@@ -151,3 +151,19 @@ def test_estimate_audit_margins_hold_their_estimate_on_a_damped_column():
     line = margin_summary(recs, 1e-4)[0]
     assert line.startswith(f"{MARGIN_DRIVES} drives, {MARGIN_DRIVES} converged"), line
     assert "0 beyond rtol, 0 beyond their own estimate" in line, line
+
+
+def test_estimate_audit_curve_band_holds_on_a_damped_column():
+    # --curve-band: the curve model's interpolated onsets at 4 random w0 on the strongly
+    # damped column lie within their band of the onset at rtol 1e-6 (the band is what
+    # decides whether the interpolant answers a drive), and the summary counts them so
+    from shakenv import Column
+    from tooling.estimate_audit import audit_band, band_summary
+
+    col = Column(n_beads=34, length=0.544, kappa=39281.0, beta=894.0)
+    recs = audit_band((3, col, 4))
+    assert len(recs) == 4
+    for r in recs:
+        assert abs(r["q"] - r["ref"]) <= r["band"] + r["ref_eb"], r
+    line = band_summary(recs)[0]
+    assert line.startswith("4 interpolated onsets: 0 beyond their band"), line

@@ -1,7 +1,8 @@
 """How often the periodic onset's error estimate errs low, on random columns.
 
 Usage: ``python -m tooling.estimate_audit [--seed S] [--columns C] [--freqs F]
-[--rtol R] [--jsonl PATH] [--paper]`` (4 columns x 60 frequencies: ~5 minutes on 2 cores).
+[--rtol R] [--jsonl PATH] [--paper] [--margins [--near] | --curve-band]`` (4 columns x
+60 frequencies: ~5 minutes on 2 cores).
 
 Draws ``columns`` columns from the env's default ``ColumnDistribution`` with
 ``numpy.random.default_rng(seed)`` (``--paper``: the paper's column instead), and at
@@ -17,6 +18,12 @@ Run it on seeds that did not choose a rule before trusting the rule (docs/physic
 ``truncation_error``): on each of ``columns`` draws, 12 drives at random w0 over
 40-400 rad/s and Gamma a random fraction 0.3-0.98 (``--near``: 0.9-0.999) of the onset
 there, the orbit at rtol 1e-4 against the orbit at rtol 1e-9.
+
+``--curve-band``: the ``curve`` model's interpolation band instead (the env's default
+answer path: a drive is answered from the interpolant only where |ln Gamma - ln
+Gamma_c| exceeds the band): on each of ``columns`` draws, ``freqs`` random w0 over
+20-500 rad/s (the env's box; from the column's lowest node up), the interpolated ln
+Gamma_c and its band against the onset there at rtol 1e-6.
 """
 
 from __future__ import annotations
@@ -160,6 +167,48 @@ def margin_summary(records: list[dict], rtol: float) -> list[str]:
     return lines
 
 
+BAND_LOW, BAND_HIGH = 20.0, 500.0  # the env's default w0 box, rad/s
+BAND_REF_RTOL = 1e-6
+
+
+def audit_band(args: tuple[int, Column, int]) -> list[dict]:
+    """One column's band records: ``count`` random w0, each the curve model's (ln
+    Gamma_c, band) against ``onset_orbit`` at BAND_REF_RTOL (frequencies where the curve
+    cannot interpolate, or the reference does not converge, are skipped)."""
+    from shakenv.models.curve import CurveModel
+
+    seed, col, count = args
+    rng = np.random.default_rng(seed)
+    model = CurveModel()
+    lo = max(BAND_LOW, model.node_range(col))
+    out = []
+    for w in np.exp(rng.uniform(math.log(lo), math.log(BAND_HIGH), count)):
+        got = model.interpolate(col, float(w))
+        if got is None:
+            continue
+        ref = onset_orbit(col, float(w), rtol=BAND_REF_RTOL, stability=False)
+        if not (ref.converged and math.isfinite(ref.gamma)):
+            continue
+        out.append({"N": col.n_beads, "beta": col.beta, "w": float(w), "q": got[0],
+                    "band": got[1], "ref": math.log(ref.gamma), "ref_eb": ref.error_bound})
+    return out
+
+
+def band_summary(records: list[dict]) -> list[str]:
+    err = [max(0.0, abs(r["q"] - r["ref"]) - r["ref_eb"]) for r in records]
+    ratio = [e / r["band"] for e, r in zip(err, records, strict=True)]
+    beyond = [(x, r) for x, r in zip(ratio, records, strict=True) if x > 1.0]
+    bands = [r["band"] for r in records]
+    lines = [f"{len(records)} interpolated onsets: {len(beyond)} beyond their band"
+             + (f"; error / band at most {max(ratio):.3f}, median "
+                f"{float(np.median(ratio)):.3f}; band median {float(np.median(bands)):.2e} "
+                "(ln Gamma)" if records else "")]
+    for x, r in sorted(beyond, key=lambda b: -b[0])[:8]:
+        lines.append(f"  {x:5.2f}x  N={r['N']} beta={r['beta']:.1f} w0={r['w']:.1f} "
+                     f"band {r['band']:.2e}")
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=21)
@@ -172,6 +221,8 @@ def main(argv=None) -> int:
                     help="audit the orbit's margins (periodic_orbit) instead of onsets")
     ap.add_argument("--near", action="store_true",
                     help="--margins: drives at 0.9-0.999 of the onset (else 0.3-0.98)")
+    ap.add_argument("--curve-band", action="store_true",
+                    help="audit the curve model's interpolation band instead of onsets")
     ap.add_argument("--summary", default=None, metavar="JSONL",
                     help="only summarise the records of an earlier run")
     a = ap.parse_args(argv)
@@ -187,7 +238,10 @@ def main(argv=None) -> int:
         dist = ColumnDistribution()
         cols = [dist.sample(rng) for _ in range(a.columns)]
     t0 = time.perf_counter()
-    if a.margins:
+    if a.curve_band:
+        func = audit_band
+        jobs = [(1000 * a.seed + i, c, a.freqs) for i, c in enumerate(cols)]
+    elif a.margins:
         span = (0.9, 0.999) if a.near else (0.3, 0.98)
         func = audit_margins
         jobs = [(1000 * a.seed + i, c, span, a.rtol) for i, c in enumerate(cols)]
@@ -201,6 +255,13 @@ def main(argv=None) -> int:
     else:
         parts = [func(j) for j in jobs]
     records = [r for p in parts for r in p]
+    if a.curve_band:
+        print(machine_line())
+        print(f"Curve band: {len(cols)} column(s) (seed {a.seed}), {a.freqs} random w0 "
+              f"each over {BAND_LOW:g}-{BAND_HIGH:g} rad/s, against onsets at rtol "
+              f"{BAND_REF_RTOL:g}: {time.perf_counter() - t0:.0f} s")
+        print("\n".join(band_summary(records)))
+        return 0
     if a.margins:
         print(machine_line())
         print(f"Margins: {len(cols)} column(s) (seed {a.seed}), {MARGIN_DRIVES} drives each "
