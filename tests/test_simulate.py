@@ -750,6 +750,22 @@ def _eigenfrequencies(col: Column, count: int = 3) -> np.ndarray:
     return np.sqrt(np.linalg.eigvalsh(kmat)[:count])
 
 
+@pytest.mark.parametrize("n_beads", [1, 2, 60])
+def test_eigenfrequencies_by_index_are_the_dense_ones(n_beads):
+    """eigenfrequencies(column, (i, j)) (bisection) against numpy's dense eigvalsh of the
+    same stiffness chain: agree to rounding (1e-10 relative); indices past N are clipped;
+    a bad selection is refused with the allowed forms."""
+    from shakenv.models.linear import eigenfrequencies
+
+    col = Column.paper(n_beads)
+    dense = _eigenfrequencies(col, n_beads)
+    got = eigenfrequencies(col, (0, 1))
+    assert got.shape == (min(2, n_beads),)
+    assert np.allclose(got, dense[:2], rtol=1e-10, atol=0.0)
+    with pytest.raises(ValueError, match="pair"):
+        eigenfrequencies(col, (1, 0))
+
+
 @pytest.mark.parametrize("n_beads", [5, 60, 1000])
 def test_linear_response_undamped_resonances(n_beads):
     """At the eigenfrequencies of the stiffness matrix W_N blows up: R^-1 -> 0.

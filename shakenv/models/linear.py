@@ -125,21 +125,30 @@ def eigenfrequencies(column: Column, which: str = "all") -> np.ndarray:
     Parameters
     ----------
     column : Column
-    which : {"all", "extremes"}
-        All N of them (LAPACK stemr, O(N²)), or only the lowest and the highest (bisection,
-        O(N) each), shape (2,) (shape (1,) for N = 1).
+    which : {"all", "extremes"} or (int, int)
+        All N of them (LAPACK stemr, O(N²)), only the lowest and the highest (bisection,
+        O(N) each), shape (2,) (shape (1,) for N = 1), or those with indices i..j of the
+        increasing order (bisection), shape (j - i + 1,) (clipped to N).
     """
     if not isinstance(column, Column):
         raise ParameterTypeError(f"column must be a shakenv.Column, got "
                                  f"{type(column).__name__}")
-    if which not in ("all", "extremes"):
-        raise ValueError(f"which must be 'all' or 'extremes', got {which!r}")
+    pair = isinstance(which, tuple) and len(which) == 2 and all(
+        isinstance(i, int) and not isinstance(i, bool) for i in which) and \
+        0 <= which[0] <= which[1]
+    if not pair and which not in ("all", "extremes"):
+        raise ValueError(f"which must be 'all', 'extremes' or a pair (i, j) of indices "
+                         f"0 <= i <= j, got {which!r}")
     s = column.linear_stiffnesses
     diag = s + np.append(s[1:], 0.0)
     if column.n_beads == 1:
         return np.sqrt(diag)
     off = -s[1:]
-    if which == "all":
+    if pair:
+        n = column.n_beads
+        ev = eigh_tridiagonal(diag, off, eigvals_only=True, select="i",
+                              select_range=(min(which[0], n - 1), min(which[1], n - 1)))
+    elif which == "all":
         ev = eigh_tridiagonal(diag, off, eigvals_only=True)
     else:
         n = column.n_beads

@@ -31,7 +31,7 @@ import numpy as np
 
 from shakenv.column import Column, check_positive
 from shakenv.drive import Drive
-from shakenv.models.linear import eigenfrequencies, linear_response
+from shakenv.models.linear import eigenfrequencies, linear_response, modal_decay_rates
 from shakenv.models.periodic import kernels as PK
 
 __all__ = ["PeriodicOrbit", "periodic_orbit", "onset_orbit", "OnsetOrbit", "lowest_supported_omega",
@@ -1125,43 +1125,24 @@ def _crowded_multipliers(column: Column, omega: float) -> bool:
     counted once) exceeds FLOQUET_CROWDED in modulus at this drive frequency: then a
     two-value Arnoldi can settle on the wrong ones and ``floquet_max`` takes the wide one.
 
-    The linear column has proportional damping (contact damping r times its stiffness),
-    so mode k (w_k) decays at r w_k² / 2 while underdamped (r w_k < 2); an overdamped
-    mode's slow branch decays at (r w_k² / 2)(1 - sqrt(1 - 4 / (r w_k)²)), in
-    (1 / r, 2 / r]: all of them crowd near exp(-T / r). Checked: modes 1 and 2 and that
-    limit (over one period T = 2 pi / omega)."""
-    stiff = column.linear_stiffnesses
-    r = float(column.linear_dampings[-1] / stiff[-1])
-    if r <= 0.0:
+    The damped linear modes decouple (``modal_decay_rates``): mode k's multiplier over a
+    period T is exp(-rate_k T). Checked: modes 1 and 2, and, where the highest mode is
+    overdamped, its slow root, the slowest of the overdamped modes' slow roots, which
+    all crowd towards 1 / a (a the contacts' damping-to-stiffness ratio)."""
+    if column.beta <= 0.0:
         return True  # undamped: every multiplier on the unit circle
-    period = 2.0 * math.pi / omega
     low, w_max = _mode_frequencies(column)
-
-    def modulus(wk: float) -> float:
-        a = 0.5 * r * wk * wk
-        if r * wk < 2.0:
-            return math.exp(-a * period)
-        return math.exp(-a * (1.0 - math.sqrt(1.0 - 4.0 / (r * wk) ** 2)) * period)
-
-    mods = [modulus(wk) for wk in low]
-    if r * w_max > 2.0:
-        mods.append(math.exp(-period / r))  # the overdamped modes' crowd
-    return sum(m > FLOQUET_CROWDED for m in mods) > 1
+    a = 2.0 * column.beta / (3.0 * column.kappa)
+    modes = list(low) + ([w_max] if 0.5 * a * w_max > 1.0 else [])
+    mods = np.exp(-modal_decay_rates(column, modes) * (2.0 * math.pi / omega))
+    return int(np.sum(mods > FLOQUET_CROWDED)) > 1
 
 
 @lru_cache(maxsize=64)
 def _mode_frequencies(column: Column) -> tuple[tuple[float, ...], float]:
     """((w_1, w_2), w_max) in rad/s of the linearised column (bisection, O(N));
     ((w_1,), w_1) for N = 1."""
-    from scipy.linalg import eigh_tridiagonal
-
-    s = column.linear_stiffnesses
-    if column.n_beads == 1:
-        w = float(math.sqrt(s[0]))
-        return (w,), w
-    diag = s + np.append(s[1:], 0.0)
-    ev = eigh_tridiagonal(diag, -s[1:], eigvals_only=True, select="i", select_range=(0, 1))
-    low = tuple(float(math.sqrt(max(x, 0.0))) for x in ev)
+    low = tuple(float(x) for x in eigenfrequencies(column, (0, 1)))
     return low, float(eigenfrequencies(column, "extremes")[-1])
 
 
