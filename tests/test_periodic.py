@@ -610,9 +610,9 @@ def test_floquet_multiplier_no_longer_moves_when_the_tangent_steps_are_refined(
     sols = []
     kept = O.floquet_max
 
-    def capture(sol, steps=None):
+    def capture(sol):
         sols.append(sol)
-        return kept(sol, steps)
+        return kept(sol)
 
     monkeypatch.setattr(O, "floquet_max", capture)
     orbit = periodic_orbit(Column(n_beads=60, beta=3.0), Drive.from_froude(gamma, omega),

@@ -1022,21 +1022,19 @@ def _tangent_steps(sol: _Solution) -> int:
     return int(max(8 * ((s.m - 1) // 2), math.ceil(64 * w1 / s.omega), 64))
 
 
-def floquet_max(sol: _Solution, steps: int | None = None) -> float:
+def floquet_max(sol: _Solution) -> float:
     """Largest Floquet multiplier modulus of a converged orbit (NaN: not determined).
 
-    With ``steps`` given, one check at that many steps (``_floquet_at``). Else at
-    ``_tangent_steps`` and, where that finds |mu| > 1 - FLOQUET_REFINE, again at twice as
-    many steps, Richardson-extrapolated (SDIRK2 is second order: mu_fine + (mu_fine -
-    mu_coarse) / 3), doubling up to FLOQUET_DOUBLINGS times until the extrapolation's
-    correction is below FLOQUET_STEP_TOL or a tenth of the value's distance from the
-    stability margin. The default steps' error reached 5.7e-3 on weakly damped orbits
-    at moderate amplitude (beta = 3 m²/s, N = 60, 40 rad/s, Gamma = 0.3: 0.9278 against
-    0.9221 converged; at 60 rad/s, Gamma = 0.15, 0.9735 against 0.9760), either side.
+    One check (``_floquet_at``) at ``_tangent_steps`` and, where that finds
+    |mu| > 1 - FLOQUET_REFINE, again at twice as many steps, Richardson-extrapolated
+    (SDIRK2 is second order: mu_fine + (mu_fine - mu_coarse) / 3), doubling up to
+    FLOQUET_DOUBLINGS times until the extrapolation's correction is below
+    FLOQUET_STEP_TOL or a tenth of the value's distance from the stability margin.
+    The default steps' error reached 5.7e-3 on weakly damped orbits at moderate
+    amplitude (beta = 3 m²/s, N = 60, 40 rad/s, Gamma = 0.3: 0.9278 against 0.9221
+    converged; at 60 rad/s, Gamma = 0.15, 0.9735 against 0.9760), either side.
     Not settled: NaN (stability not determined).
     """
-    if steps is not None:
-        return _floquet_at(sol, steps)
     steps = _tangent_steps(sol)
     mu = _floquet_at(sol, steps)
     if not (math.isfinite(mu) and mu > 1.0 - FLOQUET_REFINE):
@@ -1126,15 +1124,14 @@ def _crowded_multipliers(column: Column, omega: float) -> bool:
     two-value Arnoldi can settle on the wrong ones and ``floquet_max`` takes the wide one.
 
     The damped linear modes decouple (``modal_decay_rates``): mode k's multiplier over a
-    period T is exp(-rate_k T). Checked: modes 1 and 2, and, where the highest mode is
-    overdamped, its slow root, the slowest of the overdamped modes' slow roots, which
-    all crowd towards 1 / a (a the contacts' damping-to-stiffness ratio)."""
+    period T is exp(-rate_k T). Checked: modes 1 and 2 and the highest mode: overdamped,
+    its slow root is the slowest of the overdamped modes' slow roots, which all crowd
+    towards 1 / a (a the contacts' damping-to-stiffness ratio); underdamped, it decays
+    faster than mode 2 and adds to the count only where modes 1 and 2 already crowd."""
     if column.beta <= 0.0:
         return True  # undamped: every multiplier on the unit circle
     low, w_max = _mode_frequencies(column)
-    a = 2.0 * column.beta / (3.0 * column.kappa)
-    modes = list(low) + ([w_max] if 0.5 * a * w_max > 1.0 else [])
-    mods = np.exp(-modal_decay_rates(column, modes) * (2.0 * math.pi / omega))
+    mods = np.exp(-modal_decay_rates(column, [*low, w_max]) * (2.0 * math.pi / omega))
     return int(np.sum(mods > FLOQUET_CROWDED)) > 1
 
 
