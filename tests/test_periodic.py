@@ -51,6 +51,33 @@ def test_interpolant_minimum_finds_the_minimum_between_samples():
     assert fmin < f.min()
 
 
+def test_interpolant_minimum_near_a_point_follows_that_local_minimum():
+    from scipy.optimize import minimize_scalar
+
+    m = 31
+    h = 2 * np.pi / m
+    tau = h * np.arange(m)
+
+    def fun(t):  # two local minima (near 1.6 and 4.6 rad) and maxima at 0 and ~pi
+        return np.cos(2 * t) + 0.3 * np.cos(t) + 0.1 * np.sin(t)
+
+    f = fun(tau)  # degree 2 <= H = 15: the interpolant is fun itself
+    for t0, (a, b) in ((1.5, (1.0, 2.5)), (4.7, (4.0, 5.5))):
+        ref = minimize_scalar(fun, bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-12})
+        fmin, tmin = PK.interpolant_min_near(f, t0, 3)
+        # the value to rounding (f is flat at its minimum); the location to 1e-7 (the
+        # bounded scalar search's own tolerance, 1e-12 in tau, and f' ~ 1e-15 rounding
+        # over f'' ~ 4)
+        assert abs(fmin - ref.fun) < 1e-12 and abs(tmin - ref.x) < 1e-7, (t0, tmin, ref.x)
+    # the global minimum is one of the two
+    assert PK.interpolant_min(f)[0] == pytest.approx(
+        min(PK.interpolant_min_near(f, t, 3)[0] for t in (1.5, 4.7)), abs=1e-14)
+    # near the maximum at ~pi no local minimum lies inside the window: the smallest
+    # sample is on its edge, and the answer says so
+    assert all(math.isnan(x) for x in PK.interpolant_min_near(f, 3.05, 3))
+
+
 def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():
     from shakenv.models.periodic.orbit import _linear_guess, _Solver
 
@@ -401,6 +428,45 @@ def test_an_onset_whose_bordered_newton_converges_slowly_is_found():
     ref = onset_orbit(col, omega, rtol=1e-5, stability=False)
     assert on.converged and ref.converged, (on.message, ref.message)
     assert abs(on.orbit.margin_force) < 1e-9
+    assert abs(on.gamma / ref.gamma - 1) <= 1e-3 + on.error_bound + ref.error_bound
+
+
+def test_an_onset_above_a_failed_orbit_solve_is_found_and_the_time_domain_agrees():
+    # A default-distribution column (seed 7's seventh draw) at 105.5 rad/s: an orbit
+    # solve from a poor start failed just below the onset and closed the bracket there;
+    # the next orbit held above it and the search ended with "A0 bracket [x, x]". The
+    # bracket's top now reopens when an orbit holds at or above a failed solve.
+    # Oracle: the time-domain kernel, started on the onset's orbit (stable, Floquet
+    # multiplier 0.78, so 40 periods leave 5e-5 of any start), at a step fine enough
+    # (5e-6 s: its margin error at the onset measured 2e-7 g, against 4e-4 g at the
+    # default step) holds at 0.998 x the onset amplitude and separates at 1.002 x: the
+    # claim at rtol 1e-3 puts the true onset within 1e-3 of the answer, and the margins
+    # there (+1.5e-4 g, -1.0e-3 g) are far beyond the fine step's error
+    col = Column(n_beads=28, length=0.37460926163756847, kappa=40976.94758933326,
+                 beta=12.242891930028222)
+    omega = 105.53572088035192
+    on = onset_orbit(col, omega, rtol=1e-3)
+    assert on.converged and abs(on.orbit.margin_force) < 1e-9, on.message
+    state = (on.orbit.w[0].copy(), on.orbit.v[0].copy())
+    for factor, separates in ((0.998, False), (1.002, True)):
+        run = simulate(col, Drive(factor * on.amplitude, omega), periods=40,
+                       criterion="force", dt=5e-6, state=state)
+        assert run.separated == separates, (factor, run.margin_force)
+
+
+def test_a_finer_level_whose_resampled_onset_opens_a_contact_starts_just_below_it():
+    # A default-distribution column (seed 11's first draw) at 27.16 rad/s: the onset
+    # resampled onto the next level's finer grid dips below zero between the coarse
+    # samples (its top contact opens), the bordered Newton refused that start, and the
+    # slower phases spent the 3e10-flop budget (130 eliminations) that the env's onset
+    # lookups allow. Scaled down by 0.3 % it is a closed-contact start and the onset
+    # converges inside the budget. Oracle: the same onset at rtol 1e-5 (no budget),
+    # within rtol 1e-3 plus both bounds
+    col = Column(n_beads=25, length=0.5993996434208595, kappa=39948.305057559344,
+                 beta=11.412427109656642)
+    on = onset_orbit(col, 27.16, rtol=1e-3, stability=False, budget_flops=3e10)
+    ref = onset_orbit(col, 27.16, rtol=1e-5, stability=False)
+    assert on.converged and ref.converged, (on.message, ref.message)
     assert abs(on.gamma / ref.gamma - 1) <= 1e-3 + on.error_bound + ref.error_bound
 
 

@@ -416,6 +416,30 @@ def interpolant_min(f):
 
 
 @njit(cache=True)
+def interpolant_min_near(f, t0, reach):
+    """The local minimum of the trigonometric interpolant of samples f nearest tau = t0:
+    the smallest sample within ``reach`` sample spacings of t0, refined as in
+    ``interpolant_min``. Returns (f_min, tau_min), or (nan, nan) where that smallest
+    sample lies on the window's edge (no local minimum inside it: the one followed has
+    moved further, or merged with another)."""
+    m = f.shape[0]
+    h = 2.0 * math.pi / m
+    k = int(round(t0 / h))
+    best = np.inf
+    ib = 0
+    for d in range(-reach, reach + 1):
+        fi = f[(k + d) % m]
+        if fi < best:
+            best = fi
+            ib = d
+    if ib == -reach or ib == reach:
+        return math.nan, math.nan
+    i = k + ib
+    fv, tv = _refine_local_min(trig_coefficients(f), i * h, (i - 1) * h, (i + 1) * h)
+    return fv, tv % (2.0 * math.pi)
+
+
+@njit(cache=True)
 def cardinal_weights(tau, m, out):
     """Weights l_i(tau) of the trigonometric interpolant: f(tau) = sum_i l_i f_i (M odd)."""
     for i in range(m):

@@ -369,6 +369,12 @@ class _Solver:
         top = self.load[-1] + self.force[-1]
         return PK.interpolant_min(np.ascontiguousarray(top))
 
+    def top_min_near(self, tau: float, reach: int) -> tuple[float, float]:
+        """(the local minimum of the unclamped top force nearest tau (m/s²), its tau),
+        within ``reach`` samples; (nan, nan) where none is there."""
+        top = self.load[-1] + self.force[-1]
+        return PK.interpolant_min_near(np.ascontiguousarray(top), tau, reach)
+
     def margin_slope(self, tau: float, dw_da: np.ndarray) -> float:
         """d(min_t f_top)/dA0 along the orbit family (envelope theorem), m/s² per m."""
         u = self._top_gradient(tau)
@@ -1199,6 +1205,19 @@ class OnsetOrbit:
 
 #: the bracketed Newton on A0 hands over to the bordered Newton below this relative step
 BORDERED_SWITCH = 1e-3
+#: a start with an open contact is scaled down by these fractions, in turn
+START_BACKOFF = (0.003, 0.01, 0.03)
+#: the bordered Newton follows a local minimum of f_top to within this many samples of
+#: where it was, and switches to another one at most MAX_BRANCH_SWITCHES times, when
+#: that one is below -BRANCH_SWITCH_TOL g at the followed one's zero
+BRANCH_REACH = 3
+#: the bordered Newton gives up after this many steps without halving its smallest step
+#: (near a grazing top contact at low w0 it can wander for all its iterations, each an
+#: elimination, before the slower phases take over)
+BORDERED_STALL = 3
+MAX_BRANCH_SWITCHES = 4
+BRANCH_SWITCH_TOL = 1e-12
+
 #: brentq (the onset search's last phase) stops at this fraction of the onset's rtol in
 #: A0: a thousandth of the tolerance moves neither the answer nor the level sequence's
 #: differences (which are compared with rtol); to 1e-14 it took ~20 orbit solves where
@@ -1207,6 +1226,11 @@ BRENT_FRACTION = 1e-3
 #: a brentq root whose top force is further from zero than this (in g) or than 100 x
 #: brentq's tolerance closed on a fold or a lost orbit, not on a zero (``_onset_search``)
 BRENT_ROOT_TOL = 1e-8
+
+
+def _tau_gap(t1: float, t2: float) -> float:
+    """|t1 - t2| on the circle (rad)."""
+    return abs((t1 - t2 + math.pi) % (2.0 * math.pi) - math.pi)
 
 
 class _OnsetSearch:
@@ -1231,7 +1255,8 @@ class _OnsetSearch:
         self.s = solver
         self.rtol = rtol  # the onset's tolerance: brentq's is BRENT_FRACTION of it
         self.lo = 0.0
-        self.hi = math.inf
+        self.hi = math.inf  # lowest A0 known not to hold: a negative margin or a failure
+        self.hi_negative = math.inf  # lowest A0 with a negative margin
         self.points: list[tuple[float, np.ndarray, np.ndarray]] = []  # (amp, w, dw/dA0)
         self.iterations = 0
         self.slope = math.nan
@@ -1240,8 +1265,13 @@ class _OnsetSearch:
     def _book(self, amp: float, f: float) -> None:
         if f >= 0:
             self.lo = max(self.lo, amp)
+            if amp >= self.hi and self.hi_negative > amp:
+                # an orbit holds at or above where a solve failed: that failure was the
+                # solver's (from a poorer start), not the family's end
+                self.hi = self.hi_negative
         else:
             self.hi = min(self.hi, amp)
+            self.hi_negative = min(self.hi_negative, amp)
 
     def add(self, amp: float, w: np.ndarray, sens: np.ndarray) -> float:
         """Record a converged orbit; returns its top force minimum (m/s²)."""
@@ -1290,13 +1320,34 @@ class _OnsetSearch:
         Each step: one elimination with the two right-hand sides R and dR/dA0, then
         dA0 = (u.x1 - f) / (m_A - u.x2) by the bordering lemma. The amplitude changes by
         at most ``max_change`` (relative) per step, and a step that would open a contact is
-        halved. Returns (w, A0) at the root, or None (no convergence, or the minimum
-        jumped between local minima of f_top: a kink).
+        halved. A start whose overlap is open (a finer level's resampled onset: its
+        interpolant dips below the coarse samples' minimum) is scaled down by up to 3 %
+        first.
+
+        Where f_top has several local minima (low drive frequencies: ``_OnsetSearch``)
+        the global minimum can jump from one to another between steps, and Newton on it
+        would cycle. Each branch f_i(A0) (one local minimum) is smooth, and the onset is
+        the first zero of min_i f_i: so after a jump the iteration follows the local
+        minimum it was on (``_Solver.top_min_near``) to its own zero, then looks at the
+        global minimum there. If another local minimum is already below zero, the onset
+        lies on that one, at a lower A0: it follows that one next (at most
+        ``MAX_BRANCH_SWITCHES`` times); else this is the onset. Returns (w, A0) at the
+        root, or None (no convergence, or the followed minimum lost).
         """
         s = self.s
         amp, w = start if start is not None else self.points[-1][:2]
         lo = s.state(w, amp)
+        if start is not None and not lo > 0:
+            for back in START_BACKOFF:
+                w_b = np.ascontiguousarray(w * (1.0 - back))
+                lo = s.state(w_b, amp * (1.0 - back))
+                if lo > 0:
+                    amp, w = amp * (1.0 - back), w_b
+                    break
         tau_prev = None
+        switches = 0
+        best = math.inf  # the smallest step so far, and the steps since it last halved
+        stalled = 0
         size_prev = math.inf
         chord = False  # the last step was a full one: try the kept factorisation
         was_chord = False
@@ -1305,9 +1356,11 @@ class _OnsetSearch:
             if not lo > 0:
                 return None
             f, tau = s.top_min()
-            if tau_prev is not None and abs(
-                    (tau - tau_prev + math.pi) % (2.0 * math.pi) - math.pi) > 2.0 * spacing:
-                return None
+            if tau_prev is not None and _tau_gap(tau, tau_prev) > 2.0 * spacing:
+                # the global minimum is on another local minimum now: follow this one
+                f, tau = s.top_min_near(tau_prev, BRANCH_REACH)
+                if not math.isfinite(f):
+                    return None
             tau_prev = tau
             got = self._bordered_step(f, tau, amp, fresh=not chord)
             was_chord = chord
@@ -1318,6 +1371,12 @@ class _OnsetSearch:
             if got is None:
                 return None
             step, d_amp, size = got
+            if size <= 0.5 * best:
+                best, stalled = size, 0
+            else:
+                stalled += 1
+                if stalled > BORDERED_STALL:
+                    return None
             lam = min(1.0, max_change * amp / abs(d_amp)) if d_amp != 0 else 1.0
             while True:
                 w_try = np.ascontiguousarray(w + lam * step)
@@ -1335,18 +1394,32 @@ class _OnsetSearch:
                 size * (size / size_prev**2) * size
             if lam == 1.0 and (size < STEP_TOL or (size_prev < 1e-2
                                                    and nxt < 0.1 * STEP_TOL)):
-                self._slope_at(w, amp)
+                f_here, tau_here = s.top_min_near(tau, BRANCH_REACH)
+                f_glob, tau_glob = s.top_min()
+                if not math.isfinite(f_here):
+                    f_here, tau_here = f_glob, tau_glob
+                if (_tau_gap(tau_glob, tau_here) > 2.0 * spacing
+                        and f_glob < -BRANCH_SWITCH_TOL * s.column.gravity):
+                    # another local minimum is below zero here: the onset is on it
+                    switches += 1
+                    if switches > MAX_BRANCH_SWITCHES:
+                        return None
+                    tau_prev = tau_glob
+                    chord = False
+                    size_prev = math.inf
+                    continue
+                self._slope_at(w, amp, tau_here)
                 return w, amp
             chord = lam == 1.0
             size_prev = size if lam == 1.0 else math.inf
         return None
 
-    def _slope_at(self, w: np.ndarray, amp: float) -> None:
-        """self.slope = d(min f_top)/dA0 along the orbit family at the root (w, amp), from
-        the sensitivity refined once (``_Solver.sensitivity``), not the last step's."""
+    def _slope_at(self, w: np.ndarray, amp: float, tau: float) -> None:
+        """self.slope = d(min f_top)/dA0 along the orbit family at the root (w, amp), the
+        top force's minimum at tau, from the sensitivity refined once
+        (``_Solver.sensitivity``), not the last step's."""
         s = self.s
         s.state(w, amp)
-        _, tau = s.top_min()
         # dw/dA0 = -J^{-1} dR/dA0, refined once: error <= q² of the chord's contraction
         self.slope = s.margin_slope(tau, -s.sensitivity(refine=1))
 
@@ -1387,9 +1460,21 @@ class _OnsetSearch:
             return -1.0 if f is None else f / g
 
         tol = max(1e-14, BRENT_FRACTION * self.rtol)
-        try:
-            root = brentq(fun, self.lo, self.hi, xtol=tol * self.hi, rtol=tol, maxiter=200)
-        except (RuntimeError, ValueError):
+        root = None
+        for _ in range(2):
+            try:
+                root = brentq(fun, self.lo, self.hi, xtol=tol * self.hi, rtol=tol,
+                              maxiter=200)
+                break
+            except (RuntimeError, ValueError):
+                # no sign change: the orbit held at the bracket's top after all (a failed
+                # solve there had closed it): bound it again from above, once
+                if not (self.lo > 0 and not math.isfinite(self.hi)):
+                    return None
+                self._probe_above()
+                if not math.isfinite(self.hi):
+                    return None
+        if root is None:
             return None
         # the root's own orbit (an existing orbit within the final bracket)
         f_root = fun(root)
