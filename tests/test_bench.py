@@ -113,6 +113,33 @@ def test_crosscheck_env_verdicts_agree_with_the_time_domain_on_one_column():
     assert sum(int(c[3]) for c in body) > 0  # the check compared something
 
 
+def test_onset_survey_draws_the_env_columns_and_counts_its_onsets():
+    # python -m tooling.onset_survey: its draws are ColumnDistribution's from the seed
+    # (the columns first, then the frequencies), and on the paper's column at one
+    # frequency (88.95 rad/s, seed 7) both onsets converge, the rtol-1e-3 one within rtol
+    # plus both bounds of the rtol-1e-5 one (the oracle: the same search refined), and
+    # the table counts them so
+    import numpy as np
+
+    from shakenv import Column
+    from shakenv.env.distribution import ColumnDistribution
+    from tooling.onset_survey import draw, report, survey
+
+    rng = np.random.default_rng(3)
+    expected = [ColumnDistribution().sample(rng) for _ in range(2)]
+    got = draw(3, 2, 4)
+    assert [c for _, c, _ in got] == [Column.paper()] + expected
+    assert all(len(ws) == 4 and all(5.0 <= w <= 500.0 for w in ws) for _, _, ws in got)
+    recs = survey(7, 0, 1, 3e10)
+    assert [r["rtol"] for r in recs] == [1e-3, 1e-5]
+    assert abs(recs[0]["omega"] - 88.953) < 1e-3
+    coarse, fine = recs
+    assert coarse["converged"] and fine["converged"], recs
+    assert abs(coarse["gamma"] / fine["gamma"] - 1) <= (1e-3 + coarse["error_bound"]
+                                                        + fine["error_bound"])
+    assert report(recs)[2].startswith("| 2 | 2 | 0 | 0 | 0 |"), report(recs)
+
+
 def test_estimate_audit_counts_claims_against_its_references():
     # python -m tooling.estimate_audit on a strongly damped column of seed 41 (N = 34,
     # beta = 894 m²/s) at three frequencies: every converged onset, continued or alone,
