@@ -1208,15 +1208,14 @@ BORDERED_SWITCH = 1e-3
 #: a start with an open contact is scaled down by these fractions, in turn
 START_BACKOFF = (0.003, 0.01, 0.03)
 #: the bordered Newton follows a local minimum of f_top to within this many samples of
-#: where it was, and switches to another one at most MAX_BRANCH_SWITCHES times, when
-#: that one is below -BRANCH_SWITCH_TOL g at the followed one's zero
+#: where it was; its zero is the onset unless another local minimum is below -BRANCH_TOL
+#: g there
 BRANCH_REACH = 3
+BRANCH_TOL = 1e-12
 #: the bordered Newton gives up after this many steps without halving its smallest step
 #: (near a grazing top contact at low w0 it can wander for all its iterations, each an
 #: elimination, before the slower phases take over)
 BORDERED_STALL = 3
-MAX_BRANCH_SWITCHES = 4
-BRANCH_SWITCH_TOL = 1e-12
 
 #: brentq (the onset search's last phase) stops at this fraction of the onset's rtol in
 #: A0: a thousandth of the tolerance moves neither the answer nor the level sequence's
@@ -1330,9 +1329,11 @@ class _OnsetSearch:
         the first zero of min_i f_i: so after a jump the iteration follows the local
         minimum it was on (``_Solver.top_min_near``) to its own zero, then looks at the
         global minimum there. If another local minimum is already below zero, the onset
-        lies on that one, at a lower A0: it follows that one next (at most
-        ``MAX_BRANCH_SWITCHES`` times); else this is the onset. Returns (w, A0) at the
-        root, or None (no convergence, or the followed minimum lost).
+        lies on that one, at a lower A0, and this phase gives up (the later phases work
+        on the global minimum); else this is the onset. (Never seen in 216 onsets of
+        ``tooling.onset_survey`` seeds 7 and 11, where the followed minimum differed from
+        the global one at 38 of 682 look-ups.) Returns (w, A0) at the root, or None (no
+        convergence, the followed minimum lost, or another one below zero).
         """
         s = self.s
         amp, w = start if start is not None else self.points[-1][:2]
@@ -1345,7 +1346,6 @@ class _OnsetSearch:
                     amp, w = amp * (1.0 - back), w_b
                     break
         tau_prev = None
-        switches = 0
         best = math.inf  # the smallest step so far, and the steps since it last halved
         stalled = 0
         size_prev = math.inf
@@ -1399,15 +1399,10 @@ class _OnsetSearch:
                 if not math.isfinite(f_here):
                     f_here, tau_here = f_glob, tau_glob
                 if (_tau_gap(tau_glob, tau_here) > 2.0 * spacing
-                        and f_glob < -BRANCH_SWITCH_TOL * s.column.gravity):
-                    # another local minimum is below zero here: the onset is on it
-                    switches += 1
-                    if switches > MAX_BRANCH_SWITCHES:
-                        return None
-                    tau_prev = tau_glob
-                    chord = False
-                    size_prev = math.inf
-                    continue
+                        and f_glob < -BRANCH_TOL * s.column.gravity):
+                    # another local minimum is below zero here: the onset lies on that
+                    # one, at a lower A0; the later phases (on the global minimum) find it
+                    return None
                 self._slope_at(w, amp, tau_here)
                 return w, amp
             chord = lam == 1.0
