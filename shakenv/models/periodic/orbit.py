@@ -1330,10 +1330,11 @@ class _OnsetSearch:
         minimum it was on (``_Solver.top_min_near``) to its own zero, then looks at the
         global minimum there. If another local minimum is already below zero, the onset
         lies on that one, at a lower A0, and this phase gives up (the later phases work
-        on the global minimum); else this is the onset. (Never seen in 216 onsets of
-        ``tooling.onset_survey`` seeds 7 and 11, where the followed minimum differed from
-        the global one at 38 of 682 look-ups.) Returns (w, A0) at the root, or None (no
-        convergence, the followed minimum lost, or another one below zero).
+        on the global minimum); else this is the onset. (A guard: in 216 onsets of
+        ``tooling.onset_survey`` seeds 7 and 11 the followed minimum differed from the
+        global one at 38 of 682 look-ups, but never at a root.) Returns (w, A0) at the
+        root, or None (no convergence, the followed minimum lost, or another one below
+        zero).
         """
         s = self.s
         amp, w = start if start is not None else self.points[-1][:2]
