@@ -127,9 +127,11 @@ def test_onset_survey_draws_the_env_columns_and_counts_its_onsets():
 
     rng = np.random.default_rng(3)
     expected = [ColumnDistribution().sample(rng) for _ in range(2)]
+    freqs = [np.exp(rng.uniform(np.log(5.0), np.log(500.0), 4)) for _ in range(3)]
     got = draw(3, 2, 4)
     assert [c for _, c, _ in got] == [Column.paper()] + expected
-    assert all(len(ws) == 4 and all(5.0 <= w <= 500.0 for w in ws) for _, _, ws in got)
+    for (_, _, ws), ref in zip(got, freqs, strict=True):
+        assert np.allclose(ws, ref, rtol=1e-15, atol=0)
     recs = survey(7, 0, 1, 3e10)
     assert [r["rtol"] for r in recs] == [1e-3, 1e-5]
     assert abs(recs[0]["omega"] - 88.953) < 1e-3

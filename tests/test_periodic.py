@@ -73,9 +73,38 @@ def test_interpolant_minimum_near_a_point_follows_that_local_minimum():
     # the global minimum is one of the two
     assert PK.interpolant_min(f)[0] == pytest.approx(
         min(PK.interpolant_min_near(f, t, 3)[0] for t in (1.5, 4.7)), abs=1e-14)
-    # near the maximum at ~pi no local minimum lies inside the window: the smallest
-    # sample is on its edge, and the answer says so
+    # from the maximum at ~pi both are more than 3 samples downhill: none within reach
     assert all(math.isnan(x) for x in PK.interpolant_min_near(f, 3.05, 3))
+
+
+def test_interpolant_minimum_near_keeps_its_minimum_beside_a_deeper_one_and_wraps():
+    from scipy.optimize import minimize_scalar
+
+    m = 31
+    h = 2 * np.pi / m
+    tau = h * np.arange(m)
+
+    def fun(t):  # minima every 2 pi / 11 (2.8 samples apart), deeper towards tau = pi
+        return np.cos(11 * t) + 0.3 * np.cos(t) + 0.02 * np.sin(t)
+
+    f = fun(tau)  # degree 11 <= H = 15: the interpolant is fun itself
+    # the minimum near 3 pi / 11, followed: its deeper neighbour near 5 pi / 11 lies 2.8
+    # samples away, inside the reach, and is not taken
+    t_shallow = 3 * np.pi / 11
+    ref = minimize_scalar(fun, bounds=(t_shallow - 0.2, t_shallow + 0.2), method="bounded",
+                          options={"xatol": 1e-12})
+    fmin, tmin = PK.interpolant_min_near(f, ref.x, 3)
+    assert abs(tmin - ref.x) < 1e-7 and abs(fmin - ref.fun) < 1e-12, (tmin, ref.x)
+    assert fun(5 * np.pi / 11) < fmin - 0.1  # the neighbour is deeper
+    # across the seam: the nearest sample to 0.01 is sample 0, a local maximum of the
+    # samples with the lower neighbour at tau = -h (the sin term): the walk goes there, to
+    # the minimum near -pi / 11, returned as 2 pi - pi / 11
+    t_seam = 2 * np.pi - np.pi / 11
+    ref = minimize_scalar(fun, bounds=(t_seam - 0.2, t_seam + 0.2), method="bounded",
+                          options={"xatol": 1e-12})
+    fmin, tmin = PK.interpolant_min_near(f, 0.01, 3)
+    assert 0 <= tmin < 2 * np.pi
+    assert abs(tmin - ref.x) < 1e-7 and abs(fmin - ref.fun) < 1e-12, (tmin, ref.x)
 
 
 def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():
@@ -417,7 +446,9 @@ def test_an_onset_whose_bordered_newton_converges_slowly_is_found():
     # agent probed: the bordered Newton needs ~10 slow steps here, and the later phases
     # fail (the orbit family ends at a fold next to the onset: brentq's bracket closes on
     # an amplitude with no orbit). A rule that gave up after 4 steps without halving the
-    # step (tried 2026-12-18) lost this onset. (The orbit family continued from rest
+    # step (tried 2026-12-18) lost this onset; since the bordered Newton follows one local
+    # minimum and the bracket reopens (2026-12-22) the same rule keeps it (104
+    # eliminations at rtol 1e-3, 123 before). (The orbit family continued from rest
     # folds ~1.5 % below it, so orbits just below it are not found from rest either.)
     # Oracle: the same onset at rtol 1e-5, within rtol 1e-3 plus both bounds; its orbit
     # has zero margin to the solver's precision
@@ -439,16 +470,16 @@ def test_an_onset_above_a_failed_orbit_solve_is_found_and_the_time_domain_agrees
     # Oracle: the time-domain kernel, started on the onset's orbit (stable, Floquet
     # multiplier 0.78, so 40 periods leave 5e-5 of any start), at a step fine enough
     # (5e-6 s: its margin error at the onset measured 2e-7 g, against 4e-4 g at the
-    # default step) holds at 0.998 x the onset amplitude and separates at 1.002 x: the
+    # default step) holds at 0.999 x the onset amplitude and separates at 1.001 x: the
     # claim at rtol 1e-3 puts the true onset within 1e-3 of the answer, and the margins
-    # there (+1.5e-4 g, -1.0e-3 g) are far beyond the fine step's error
+    # there (+6.4e-5 g, -4.7e-5 g) are far beyond the fine step's error
     col = Column(n_beads=28, length=0.37460926163756847, kappa=40976.94758933326,
                  beta=12.242891930028222)
     omega = 105.53572088035192
     on = onset_orbit(col, omega, rtol=1e-3)
     assert on.converged and abs(on.orbit.margin_force) < 1e-9, on.message
     state = (on.orbit.w[0].copy(), on.orbit.v[0].copy())
-    for factor, separates in ((0.998, False), (1.002, True)):
+    for factor, separates in ((0.999, False), (1.001, True)):
         run = simulate(col, Drive(factor * on.amplitude, omega), periods=40,
                        criterion="force", dt=5e-6, state=state)
         assert run.separated == separates, (factor, run.margin_force)

@@ -7,7 +7,7 @@ Usage: ``python -m tooling.onset_survey [--seed S] [--columns C] [--freqs F]
 from ``numpy.random.default_rng(seed)``, each at ``freqs`` log-uniform frequencies in
 5-500 rad/s drawn from the same generator after the columns, and ``onset_orbit`` at rtol
 1e-3 and 1e-5 with a ``budget`` of block-elimination flops (default 3e10, the env's
-onset lookups' cap). Prints the counts by outcome, the total time, the eliminations, and
+onset lookups' cap; 0: none). Prints the counts by outcome, the total time, the eliminations, and
 every onset that did not converge. To compare two versions of the search, run it in
 each (e.g. an earlier commit in a ``git worktree``) with ``--jsonl`` and compare the
 records: the draws depend on the seed only.
@@ -41,7 +41,8 @@ def draw(seed: int, columns: int, freqs: int) -> list[tuple[int, Column, list[fl
             for i, c in enumerate(cols)]
 
 
-def survey(seed: int, columns: int, freqs: int, budget: float) -> list[dict]:
+def survey(seed: int, columns: int, freqs: int, budget: float | None) -> list[dict]:
+    """One record per (column, frequency, rtol); ``budget`` in flops, None: no cap."""
     onset_orbit(Column.paper(10), 100.0, rtol=1e-3)  # compile outside the timings
     records = []
     for i, col, omegas in draw(seed, columns, freqs):
@@ -64,7 +65,7 @@ def survey(seed: int, columns: int, freqs: int, budget: float) -> list[dict]:
 
 def report(records: list[dict]) -> list[str]:
     conv = [r for r in records if r["converged"]]
-    budget = [r for r in records if "budget" in r["message"]]
+    budget = [r for r in records if "exceeded its budget" in r["message"]]
     refused = [r for r in records if r["message"].startswith("refused")]
     lines = ["| onsets | converged | over budget | refused | other | total wall (s) | "
              "eliminations |", "|---:|---:|---:|---:|---:|---:|---:|",
@@ -85,13 +86,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--columns", type=int, default=8, help="default draws (plus the paper's)")
     ap.add_argument("--freqs", type=int, default=6, help="frequencies per column")
-    ap.add_argument("--budget", type=float, default=3e10, help="flops per onset")
+    ap.add_argument("--budget", type=float, default=3e10, help="flops per onset (0: none)")
     ap.add_argument("--jsonl", default=None, help="write one JSON record per onset here")
     args = ap.parse_args(argv)
-    if args.columns < 0 or args.freqs < 1 or not args.budget > 0:
-        ap.error("--columns must be >= 0, --freqs >= 1 and --budget > 0")
+    if args.seed < 0 or args.columns < 0 or args.freqs < 1 or not args.budget >= 0:
+        ap.error("--seed and --columns must be >= 0, --freqs >= 1 and --budget >= 0")
     print(machine_line())
-    records = survey(args.seed, args.columns, args.freqs, args.budget)
+    records = survey(args.seed, args.columns, args.freqs, args.budget or None)
     print("\n".join(report(records)))
     if args.jsonl:
         with open(args.jsonl, "w") as fh:

@@ -418,23 +418,27 @@ def interpolant_min(f):
 @njit(cache=True)
 def interpolant_min_near(f, t0, reach):
     """The local minimum of the trigonometric interpolant of samples f nearest tau = t0:
-    the smallest sample within ``reach`` sample spacings of t0, refined as in
-    ``interpolant_min``. Returns (f_min, tau_min), or (nan, nan) where that smallest
-    sample lies on the window's edge (no local minimum inside it: the one followed has
-    moved further, or merged with another)."""
+    from the sample nearest t0, downhill over the samples to the first local minimum of
+    the samples, at most ``reach`` samples away, refined as in ``interpolant_min``.
+    Returns (f_min, tau_min), tau in [0, 2 pi); (nan, nan) where no local minimum lies
+    within reach (the one followed has moved further, or merged with another). A deeper
+    minimum beyond the first one downhill is not taken: this follows one minimum, the
+    global one is ``interpolant_min``'s."""
     m = f.shape[0]
     h = 2.0 * math.pi / m
-    k = int(round(t0 / h))
-    best = np.inf
-    ib = 0
-    for d in range(-reach, reach + 1):
-        fi = f[(k + d) % m]
-        if fi < best:
-            best = fi
-            ib = d
-    if ib == -reach or ib == reach:
-        return math.nan, math.nan
-    i = k + ib
+    i = int(round(t0 / h)) % m
+    # downhill: towards the lower neighbour (the lower one where both are lower)
+    left = f[(i - 1) % m]
+    right = f[(i + 1) % m]
+    step = 0
+    if left < f[i] or right < f[i]:
+        step = -1 if left < right else 1
+    for _ in range(reach):
+        if step == 0 or not f[(i + step) % m] < f[i]:
+            break
+        i = (i + step) % m
+    if f[(i - 1) % m] < f[i] or f[(i + 1) % m] < f[i]:
+        return math.nan, math.nan  # still going down after reach samples
     fv, tv = _refine_local_min(trig_coefficients(f), i * h, (i - 1) * h, (i + 1) * h)
     return fv, tv % (2.0 * math.pi)
 

@@ -1207,14 +1207,14 @@ class OnsetOrbit:
 BORDERED_SWITCH = 1e-3
 #: a start with an open contact is scaled down by these fractions, in turn
 START_BACKOFF = (0.003, 0.01, 0.03)
-#: the bordered Newton follows a local minimum of f_top to within this many samples of
-#: where it was; its zero is the onset unless another local minimum is below -BRANCH_TOL
-#: g there
+#: the bordered Newton follows a local minimum of f_top at most this many samples
+#: downhill from where it was (``interpolant_min_near``); its zero is the onset unless
+#: another local minimum is below -BRANCH_TOL g there
 BRANCH_REACH = 3
 BRANCH_TOL = 1e-12
-#: the bordered Newton gives up after this many steps without halving its smallest step
-#: (near a grazing top contact at low w0 it can wander for all its iterations, each an
-#: elimination, before the slower phases take over)
+#: the bordered Newton gives up at the step after this many in a row that did not halve
+#: its smallest step (the 4th; near a grazing top contact at low w0 it can wander for all
+#: its iterations, each an elimination, before the slower phases take over)
 BORDERED_STALL = 3
 
 #: brentq (the onset search's last phase) stops at this fraction of the onset's rtol in
@@ -1319,7 +1319,7 @@ class _OnsetSearch:
         Each step: one elimination with the two right-hand sides R and dR/dA0, then
         dA0 = (u.x1 - f) / (m_A - u.x2) by the bordering lemma. The amplitude changes by
         at most ``max_change`` (relative) per step, and a step that would open a contact is
-        halved. A start whose overlap is open (a finer level's resampled onset: its
+        halved. A start whose overlap is open (e.g. a finer level's resampled onset: its
         interpolant dips below the coarse samples' minimum) is scaled down by up to 3 %
         first.
 
@@ -1332,7 +1332,7 @@ class _OnsetSearch:
         lies on that one, at a lower A0, and this phase gives up (the later phases work
         on the global minimum); else this is the onset. (A guard: in 216 onsets of
         ``tooling.onset_survey`` seeds 7 and 11 the followed minimum differed from the
-        global one at 38 of 682 look-ups, but never at a root.) Returns (w, A0) at the
+        global one at 32 of 676 look-ups, but never at a root.) Returns (w, A0) at the
         root, or None (no convergence, the followed minimum lost, or another one below
         zero).
         """
@@ -1398,7 +1398,7 @@ class _OnsetSearch:
                 f_here, tau_here = s.top_min_near(tau, BRANCH_REACH)
                 f_glob, tau_glob = s.top_min()
                 if not math.isfinite(f_here):
-                    f_here, tau_here = f_glob, tau_glob
+                    return None  # the followed minimum is lost at the root
                 if (_tau_gap(tau_glob, tau_here) > 2.0 * spacing
                         and f_glob < -BRANCH_TOL * s.column.gravity):
                     # another local minimum is below zero here: the onset lies on that
@@ -1457,18 +1457,20 @@ class _OnsetSearch:
 
         tol = max(1e-14, BRENT_FRACTION * self.rtol)
         root = None
-        for _ in range(2):
+        for attempt in range(2):
             try:
                 root = brentq(fun, self.lo, self.hi, xtol=tol * self.hi, rtol=tol,
                               maxiter=200)
                 break
             except (RuntimeError, ValueError):
                 # no sign change: the orbit held at the bracket's top after all (a failed
-                # solve there had closed it): bound it again from above, once
-                if not (self.lo > 0 and not math.isfinite(self.hi)):
+                # solve there had closed it, ``_book`` reopened it). Once: on the bracket
+                # that left, bounded again from above first if nothing bounds it now
+                if attempt == 1 or not self.lo > 0:
                     return None
-                self._probe_above()
                 if not math.isfinite(self.hi):
+                    self._probe_above()
+                if not self.lo < self.hi < math.inf:
                     return None
         if root is None:
             return None
