@@ -51,25 +51,29 @@ def test_interpolant_minimum_finds_the_minimum_between_samples():
     assert fmin < f.min()
 
 
-def test_interpolant_minimum_near_a_point_follows_that_local_minimum():
+def _reference_min(fun, lo, hi):
+    """scipy's bounded scalar minimiser on [lo, hi] to 1e-12 in tau: (tau, value)."""
     from scipy.optimize import minimize_scalar
 
-    m = 31
-    h = 2 * np.pi / m
-    tau = h * np.arange(m)
+    ref = minimize_scalar(fun, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+    return ref.x, ref.fun
 
+
+TAU_31 = 2 * np.pi * np.arange(31) / 31  # M = 31 samples: H = 15
+
+
+def test_interpolant_minimum_near_a_point_follows_that_local_minimum():
     def fun(t):  # two local minima (near 1.6 and 4.6 rad) and maxima at 0 and ~pi
         return np.cos(2 * t) + 0.3 * np.cos(t) + 0.1 * np.sin(t)
 
-    f = fun(tau)  # degree 2 <= H = 15: the interpolant is fun itself
+    f = fun(TAU_31)  # degree 2 <= H = 15: the interpolant is fun itself
     for t0, (a, b) in ((1.5, (1.0, 2.5)), (4.7, (4.0, 5.5))):
-        ref = minimize_scalar(fun, bounds=(a, b), method="bounded",
-                              options={"xatol": 1e-12})
+        x_ref, f_ref = _reference_min(fun, a, b)
         fmin, tmin = PK.interpolant_min_near(f, t0, 3)
         # the value to rounding (f is flat at its minimum); the location to 1e-7 (the
         # bounded scalar search's own tolerance, 1e-12 in tau, and f' ~ 1e-15 rounding
         # over f'' ~ 4)
-        assert abs(fmin - ref.fun) < 1e-12 and abs(tmin - ref.x) < 1e-7, (t0, tmin, ref.x)
+        assert abs(fmin - f_ref) < 1e-12 and abs(tmin - x_ref) < 1e-7, (t0, tmin, x_ref)
     # the global minimum is one of the two
     assert PK.interpolant_min(f)[0] == pytest.approx(
         min(PK.interpolant_min_near(f, t, 3)[0] for t in (1.5, 4.7)), abs=1e-14)
@@ -78,33 +82,25 @@ def test_interpolant_minimum_near_a_point_follows_that_local_minimum():
 
 
 def test_interpolant_minimum_near_keeps_its_minimum_beside_a_deeper_one_and_wraps():
-    from scipy.optimize import minimize_scalar
-
-    m = 31
-    h = 2 * np.pi / m
-    tau = h * np.arange(m)
-
     def fun(t):  # minima every 2 pi / 11 (2.8 samples apart), deeper towards tau = pi
         return np.cos(11 * t) + 0.3 * np.cos(t) + 0.02 * np.sin(t)
 
-    f = fun(tau)  # degree 11 <= H = 15: the interpolant is fun itself
+    f = fun(TAU_31)  # degree 11 <= H = 15: the interpolant is fun itself
     # the minimum near 3 pi / 11, followed: its deeper neighbour near 5 pi / 11 lies 2.8
     # samples away, inside the reach, and is not taken
     t_shallow = 3 * np.pi / 11
-    ref = minimize_scalar(fun, bounds=(t_shallow - 0.2, t_shallow + 0.2), method="bounded",
-                          options={"xatol": 1e-12})
-    fmin, tmin = PK.interpolant_min_near(f, ref.x, 3)
-    assert abs(tmin - ref.x) < 1e-7 and abs(fmin - ref.fun) < 1e-12, (tmin, ref.x)
+    x_ref, f_ref = _reference_min(fun, t_shallow - 0.2, t_shallow + 0.2)
+    fmin, tmin = PK.interpolant_min_near(f, x_ref, 3)
+    assert abs(tmin - x_ref) < 1e-7 and abs(fmin - f_ref) < 1e-12, (tmin, x_ref)
     assert fun(5 * np.pi / 11) < fmin - 0.1  # the neighbour is deeper
     # across the seam: the nearest sample to 0.01 is sample 0, a local maximum of the
     # samples with the lower neighbour at tau = -h (the sin term): the walk goes there, to
     # the minimum near -pi / 11, returned as 2 pi - pi / 11
     t_seam = 2 * np.pi - np.pi / 11
-    ref = minimize_scalar(fun, bounds=(t_seam - 0.2, t_seam + 0.2), method="bounded",
-                          options={"xatol": 1e-12})
+    x_ref, f_ref = _reference_min(fun, t_seam - 0.2, t_seam + 0.2)
     fmin, tmin = PK.interpolant_min_near(f, 0.01, 3)
     assert 0 <= tmin < 2 * np.pi
-    assert abs(tmin - ref.x) < 1e-7 and abs(fmin - ref.fun) < 1e-12, (tmin, ref.x)
+    assert abs(tmin - x_ref) < 1e-7 and abs(fmin - f_ref) < 1e-12, (tmin, x_ref)
 
 
 def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():

@@ -364,16 +364,18 @@ class _Solver:
         dd[1:] = dw[:-1] - dw[1:]
         return float(np.max(np.abs(dd) / self.xi[:, None]))
 
+    def _top_force(self) -> np.ndarray:
+        """The unclamped top contact force at the samples (m/s²)."""
+        return np.ascontiguousarray(self.load[-1] + self.force[-1])
+
     def top_min(self) -> tuple[float, float]:
         """(min over tau of the unclamped top force (m/s²), tau of the minimum)."""
-        top = self.load[-1] + self.force[-1]
-        return PK.interpolant_min(np.ascontiguousarray(top))
+        return PK.interpolant_min(self._top_force())
 
     def top_min_near(self, tau: float, reach: int) -> tuple[float, float]:
         """(the local minimum of the unclamped top force nearest tau (m/s²), its tau),
-        within ``reach`` samples; (nan, nan) where none is there."""
-        top = self.load[-1] + self.force[-1]
-        return PK.interpolant_min_near(np.ascontiguousarray(top), tau, reach)
+        at most ``reach`` samples downhill; (nan, nan) where none is there."""
+        return PK.interpolant_min_near(self._top_force(), tau, reach)
 
     def margin_slope(self, tau: float, dw_da: np.ndarray) -> float:
         """d(min_t f_top)/dA0 along the orbit family (envelope theorem), m/s² per m."""
@@ -1404,18 +1406,17 @@ class _OnsetSearch:
                     # another local minimum is below zero here: the onset lies on that
                     # one, at a lower A0; the later phases (on the global minimum) find it
                     return None
-                self._slope_at(w, amp, tau_here)
+                self._slope_at(tau_here)
                 return w, amp
             chord = lam == 1.0
             size_prev = size if lam == 1.0 else math.inf
         return None
 
-    def _slope_at(self, w: np.ndarray, amp: float, tau: float) -> None:
-        """self.slope = d(min f_top)/dA0 along the orbit family at the root (w, amp), the
-        top force's minimum at tau, from the sensitivity refined once
+    def _slope_at(self, tau: float) -> None:
+        """self.slope = d(min f_top)/dA0 along the orbit family at the root, the solver's
+        current state, the top force's minimum at tau, from the sensitivity refined once
         (``_Solver.sensitivity``), not the last step's."""
         s = self.s
-        s.state(w, amp)
         # dw/dA0 = -J^{-1} dR/dA0, refined once: error <= q² of the chord's contraction
         self.slope = s.margin_slope(tau, -s.sensitivity(refine=1))
 
