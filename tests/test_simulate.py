@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from shakenv import (
@@ -939,6 +939,10 @@ def test_reference_flying_radau_long(method):
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(n_beads=st.integers(1, 300), gamma=_log_uniform(0.05, 6.0),
        omega=_log_uniform(2.0, 800.0), beta=st.floats(0.0, 1500.0))
+# found by this test (2026-12-22): a practically undamped bead, bouncing for the long
+# transient its tiny decay rate asks for, passes the table with more energy than a full
+# overlap stores, but the sampled maximum missed its last, highest state
+@example(n_beads=1, gamma=1.0, omega=2.154434690031884, beta=2.2250738585e-313)
 def test_fuzz_paper_like_invariants(n_beads, gamma, omega, beta):
     """Physical scenes: always stable (after the auto retries), no pulling, no passing,
     bounded energy."""

@@ -66,7 +66,7 @@ D_RESPONSE_RE = 5  # projection of w_N on exp(i w t) over whole judged periods, 
 D_RESPONSE_IM = 6
 D_STIFF_RATIO = 7  # max over steps of dt * omega_gershgorin / 2 (elastic stability <1)
 D_DAMP_RATIO = 8  # max over steps of dt * lambda_gershgorin (explicit damping < 1)
-D_ENERGY_MAX = 9  # max sampled excess energy per mass, m²/s²
+D_ENERGY_MAX = 9  # max sampled excess energy per mass (the last state included), m²/s²
 D_ENERGY_FIRST = 10  # excess energy at step 0
 D_ENERGY_LAST = 11  # excess energy at the last step
 D_STATUS = 12  # 0 ok, 1 non-finite state, 2 bead passed its neighbour
@@ -617,9 +617,14 @@ def run_column_adaptive(method, xi_static, load, damp_static, two_r, amp, omega,
     diag_out[D_RESPONSE_IM] = resp_im * scale
     diag_out[D_STIFF_RATIO] = stiff_ratio
     diag_out[D_DAMP_RATIO] = damp_ratio
-    diag_out[D_ENERGY_MAX] = emax
+    e_last = excess_energy(w, v, xi_static, load)
+    # the maximum counts the last state too: the energy is sampled every few steps, and
+    # a run stopped by a passing bead ends between samples, often at its highest energy
+    # (one bead, beta = 1e-300 m²/s, Gamma = 1 at 2.15 rad/s: sampled 10,630 m²/s², the
+    # last state 11,303, above the 11,200 a contact stores at full overlap)
+    diag_out[D_ENERGY_MAX] = max(emax, e_last)
     diag_out[D_ENERGY_FIRST] = e0
-    diag_out[D_ENERGY_LAST] = excess_energy(w, v, xi_static, load)
+    diag_out[D_ENERGY_LAST] = e_last
     diag_out[D_STATUS] = status
     diag_out[D_STEPS] = steps_done
     diag_out[D_MAX_OVERLAP] = max_overlap
