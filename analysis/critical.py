@@ -165,6 +165,60 @@ class _BracketClosed(Exception):
     """Raised inside the root finder once the evaluated points bracket the root to rtol."""
 
 
+#: A margin error e moves Gamma_c by e over -dm/d ln A0 (the margin's local slope at the
+#: onset): where a search's bound misses rtol because runs hold or separate only within
+#: their errors and that slope is below 1, the runs' margin tolerance is tightened by it
+#: (``_tighten``), by at most this factor in all (each e-fold of it costs the runs one
+#: e-fold more of transient) and at most ``MAX_TIGHTENINGS`` times in a search. At N = 28,
+#: beta = 12.2 m²/s, 105.5 rad/s the slope is 0.067: margin errors of 0.1 rtol left the
+#: bracket's ends uncertain and the search unconverged at every rtol tried.
+MAX_TIGHTENING = 100.0
+MAX_TIGHTENINGS = 3
+#: a tolerance is tightened only when it is this factor above what the slope asks
+TIGHTEN_MARGIN = 2.0
+
+
+def _close(cnt: _Counter, root: float, rtol: float) -> float:
+    """Probe beside ``root`` (at most 8 runs, on the side where the bracket is wide,
+    doubling the distance) until the bound meets rtol or the bracket is 0.1 rtol wide;
+    returns ``root`` clamped into the bracket."""
+    step = 0.4 * rtol * root
+    for _ in range(8):
+        lo, hi = cnt.bracket()
+        if cnt.error_bound()[0] < rtol or (hi - lo) / hi < 0.1 * rtol:
+            break
+        a = root - step if root - lo > hi - root else root + step
+        cnt.margin(min(max(a, lo), hi))
+        step *= 2
+    lo, hi = cnt.bracket()
+    return min(max(root, lo), hi) if lo <= hi else root
+
+
+def _tighten(active: list, cnt: _Counter, answers: dict, rtol: float) -> bool:
+    """Tighten the margin tolerance of the search's runs (``active[0]``, replaced in
+    place) to ``MARGIN_TOL_PER_RTOL`` rtol times the margin's local slope where that
+    is below 1; True if it did. Needs a bracket, and a run of the current model at its
+    upper end (whose step and method the tighter runs keep; the model declines where
+    that run's tolerance was no looser)."""
+    lo, hi = cnt.bracket()
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi in answers):
+        return False
+    slope = cnt.local_slope(max(lo, 0.0), hi)
+    if not (math.isfinite(slope) and 0.0 < slope < 1.0):
+        return False
+    floor = MARGIN_TOL_PER_RTOL * rtol / MAX_TIGHTENING
+    want = max(MARGIN_TOL_PER_RTOL * rtol * slope, floor)
+    if cnt.tightenings >= MAX_TIGHTENINGS or not cnt.margin_tol > TIGHTEN_MARGIN * want:
+        return False
+    tight = active[0].tightened(answers[hi], want)
+    if tight is None:
+        return False
+    active[0] = tight
+    cnt.tightenings += 1
+    cnt.margin_tol = want
+    return True
+
+
 #: The margin's local slope at the onset comes from the nearest this many runs up to the
 #: bracket's upper end, within this distance in ln A0 below it (the margin is concave in
 #: ln A0 below the onset: the nearest runs give the smallest slope, the largest error).
@@ -188,6 +242,9 @@ class _Counter:
         self.points: list[tuple[float, float]] = []  # (amplitude, margin)
         self.errors: dict[float, float] = {0.0: 0.0}  # amplitude -> margin error
         self.notes: dict[float, str] = {}  # amplitude -> why its run did not converge
+        self.tightenings = 0  # times the runs' margin tolerance was tightened (``_tighten``)
+        self.margin_tol = math.inf  # the tolerance it was tightened to
+        self.tol_of: dict[float, float] = {}  # amplitude -> margin_tol of its run
 
     def margin(self, amp: float) -> float:
         for a, m in self.points:  # scipy re-evaluates the bracket ends: never twice
@@ -204,9 +261,17 @@ class _Counter:
         self.count(sim_time, stable)
         self.points.append((amp, m))
         self.errors[amp] = err if math.isfinite(err) else math.inf
+        self.tol_of[amp] = self.margin_tol
         if self.bar is not None:
             self.bar.set_postfix(gamma=f"{amp * self.omega**2 / self.gravity:.5g}")
         return m
+
+    def rerun(self, amp: float) -> float:
+        """The margin at ``amp`` evaluated again (a tighter run), replacing the old point."""
+        self.points = [(a, m) for a, m in self.points if a != amp]
+        self.errors.pop(amp, None)
+        self.notes.pop(amp, None)
+        return self.margin(amp)
 
     def count(self, sim_time: float, stable: bool) -> None:
         """Book a run: its cost, its stability, the progress bar (``margin``'s points, and
@@ -390,9 +455,10 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                        enabled=progress)
     try:
         answers: dict[float, Answer] = {}
+        active = [mdl]  # the model of the runs: ``_tighten`` may replace it
 
         def run(amp: float) -> tuple:
-            ans = mdl.evaluate(column, Drive(amp, omega), criterion)
+            ans = active[0].evaluate(column, Drive(amp, omega), criterion)
             answers[amp] = ans
             note = "" if ans.converged else ans.message
             return ans.margin, ans.cost, ans.stable, ans.error_bound, note
@@ -421,16 +487,17 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                 message=f"no separation up to Gamma = max_gamma = {max_gamma:g}"
                 if bracket is None else f"the bracket {bracket!r} holds no sign change",
                 n_evaluations=cnt.n)
-        lo, hi = br
-        if search == "bisect":
-            while (hi - lo) / hi >= rtol:
-                mid = 0.5 * (lo + hi)
-                if cnt.margin(mid) < 0:
-                    hi = mid
-                else:
-                    lo = mid
-            root = 0.5 * (lo + hi)
-        else:
+        def solve(lo: float, hi: float) -> tuple[float, float, float]:
+            """(root, A-, A+): the search on the bracket (lo, hi)."""
+            if search == "bisect":
+                while (hi - lo) / hi >= rtol:
+                    mid = 0.5 * (lo + hi)
+                    if cnt.margin(mid) < 0:
+                        hi = mid
+                    else:
+                        lo = mid
+                return 0.5 * (lo + hi), lo, hi
+
             # brentq to well inside the tolerance, then close a sign-change bracket
             def f(a: float) -> float:
                 if a == 0.0:
@@ -449,30 +516,48 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                 m_lo = dict(cnt.points).get(b_lo, 1.0)
                 m_hi = dict(cnt.points)[b_hi]
                 root = b_lo + (b_hi - b_lo) * m_lo / (m_lo - m_hi)
-            step = 0.4 * rtol * root
-            for _ in range(8):
-                lo, hi = cnt.bracket()
-                if cnt.error_bound()[0] < rtol or (hi - lo) / hi < 0.1 * rtol:
-                    break
-                # probe just beside the root estimate, on the side where the bracket is wide
-                a = root - step if root - lo > hi - root else root + step
-                cnt.margin(min(max(a, lo), hi))
-                step *= 2
-            lo, hi = cnt.bracket()
-            root = min(max(root, lo), hi)
+            root = _close(cnt, root, rtol)
+            return (root, *cnt.bracket())
+
+        root, lo, hi = solve(*br)
+        for _ in range(MAX_TIGHTENINGS):
+            # the bound misses rtol because runs hold or separate only within their margin
+            # errors, and the margin's slope says their tolerance was too loose: tighten
+            # it, run those runs again, search the bracket that is left again
+            b_now, _, why_now = cnt.error_bound()
+            if b_now < rtol or not why_now or not _tighten(active, cnt, answers, rtol):
+                break
+            top = cnt.bracket()[1]
+            for a, m in list(cnt.points):
+                if (0.0 < a <= top and cnt.errors.get(a, 0.0) >= abs(m)
+                        and cnt.tol_of.get(a, math.inf) > cnt.margin_tol):
+                    cnt.rerun(a)
+            b_lo, b_hi = cnt.bracket()
+            if not b_hi > 0.0:
+                break
+            root, lo, hi = solve(b_lo if b_lo > 0.0 else 0.0, b_hi)
         bound, width, why = cnt.error_bound()
         disc, fine, disc_note = 0.0, None, ""
         start_note = ""
+        mdl = active[0]
         if bound < rtol and cnt.all_stable:
             start_note = _start_dependence(mdl, cnt, answers, column, omega, criterion)
-            if refinements >= 0 and not start_note:
-                disc, fine, disc_note = _discretisation_error(mdl, cnt, answers, column,
-                                                              omega, criterion)
+        # the step's error is measured on an unconverged search too (its bound is a
+        # claim either way): at N = 28, beta = 12.2 m²/s, 105.5 rad/s the margins at the
+        # bracket's lower end were uncertain from the transient, the search stopped short
+        # of the step check and its bound (2.2e-4 at rtol 1e-4) hid the step's error of
+        # Gamma_c (1.2e-3 at the default step, against the periodic onset)
+        if refinements >= 0 and cnt.all_stable and not start_note and math.isfinite(bound) \
+                and width < rtol:
+            disc, fine, disc_note = _discretisation_error(mdl, cnt, answers, column,
+                                                          omega, criterion)
     finally:
         if bar is not None:
             bar.close()
-    if bound < rtol <= bound + disc < math.inf and fine is not None and refinements > 0 \
-            and cnt.all_stable:
+    # refine the step where its error alone decides: the bracket's bound met rtol, or
+    # the step's error misses rtol by itself
+    if (bound < rtol or disc >= rtol) and rtol <= bound + disc < math.inf \
+            and fine is not None and refinements > 0 and cnt.all_stable:
         return _refined_search(fine, cnt, column, omega, rtol=rtol, criterion=criterion,
                                search=search, progress=progress, max_gamma=max_gamma,
                                t0=t0, refinements=refinements, width=width + disc,
@@ -490,6 +575,9 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                f"bracket's {plain:.2g}) misses rtol {rtol:g}: {disc_note}")
     elif why:
         msg = f"not converged: {why}"
+        if disc > 0:
+            msg += (f"; the bound {bound:.2g} includes the discretisation error {disc:.2g}"
+                    f" ({disc_note})")
     else:
         msg = f"not converged: bracket width {width:.2g} >= rtol {rtol:g}"
     notes = [cnt.notes[a] for a in (lo, hi) if a in cnt.notes]
@@ -696,7 +784,9 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         Options of the time-domain model (``shakenv.simulate``'s periods, method, dt,
         start, transient, max_bead_steps, margin_tol; default margin_tol
         ``MARGIN_TOL_PER_RTOL`` rtol), also when ``auto`` falls back on it; unknown keys
-        raise ValueError.
+        raise ValueError. Where the margin falls slowly through zero and runs' verdicts
+        stay within their errors, a search tightens margin_tol by the margin's slope
+        (``_tighten``, docs/physics.md 5.9).
     model_options : dict, optional
         Options of the model itself (e.g. ``{"harmonics": 32}`` for "periodic").
     check_discretisation : bool

@@ -176,6 +176,67 @@ def _stepped_model(a_true: float, shift0: float):
     return Stepped()
 
 
+def _biased_model(a_true: float, slope: float, tightens: bool):
+    """A model whose margin slope ln(a_true / A0) falls slowly through zero (slope << 1)
+    and is off by +0.9 of its own tolerance (an error it owns up to, ``error_bound``):
+    a margin tolerance of 0.1 rtol then shifts the onset by 0.09 rtol / slope."""
+    from shakenv.models.base import Answer, Model
+
+    class Biased(Model):
+        name = "biased"
+        options = {"margin_tol": 1e-4}
+
+        def evaluate(self, column, drive, criterion="force"):
+            tol = self.config["margin_tol"]
+            m = slope * math.log(a_true / drive.amplitude) + 0.9 * tol
+            return Answer(model=self.name, criterion=criterion, separated=m < 0, margin=m,
+                          response=None, error_bound=tol, converged=True, stable=True,
+                          message="", wall_time=0.0, cost=1.0, detail=self.config)
+
+        def tightened(self, answer, margin_tol):
+            if not tightens or margin_tol >= answer.detail["margin_tol"]:
+                return None
+            return type(self)(margin_tol=margin_tol)
+
+    return Biased()
+
+
+def test_a_slowly_falling_margin_tightens_the_runs_tolerance():
+    # Oracle: the analytic onset a_true. The margin falls by 0.05 per unit ln A0, so the
+    # default tolerance (0.1 rtol = 1e-4, and an error of 0.9 of it) moves the onset by
+    # 1.8 rtol: the bracket's ends stay uncertain. Tightened by the slope (to 5e-6), the
+    # error moves it by 0.09 rtol and the search converges within rtol. A model that
+    # cannot tighten must not claim convergence: its bound covers the distance.
+    omega, rtol = 100.0, 1e-3
+    a_true = 0.5 * PAPER.gravity / omega**2
+    res = critical_froude(PAPER, omega, model=_biased_model(a_true, 0.05, True), rtol=rtol)
+    assert res.converged, res.message
+    assert abs(res.amplitude / a_true - 1) < rtol
+    stuck = critical_froude(PAPER, omega, model=_biased_model(a_true, 0.05, False),
+                            rtol=rtol)
+    assert not stuck.converged
+    assert abs(stuck.amplitude / a_true - 1) <= stuck.error_bound
+
+
+def test_the_time_domain_search_tightens_its_margins_where_the_margin_falls_slowly():
+    # A default-distribution column (seed 7's seventh draw) at 105.5 rad/s: the force
+    # margin falls by only 0.067 per unit ln A0 at the onset. Before the runs' tolerance
+    # followed that slope the search ended unconverged at rtol 1e-3 with its ends
+    # uncertain and, never reaching its step check, 1.2e-3 below the onset at the default
+    # step (Gamma_c 0.88574). Oracle: the periodic model's onset (independent method,
+    # converged at rtol 1e-5), within the two error bounds; fixed-step searches at
+    # dt = 1e-4 ... 1.25e-5 s converge on it at second order (Richardson 0.886806
+    # against 0.886809, docs/physics.md 4)
+    col = Column(n_beads=28, length=0.37460926163756847, kappa=40976.94758933326,
+                 beta=12.242891930028222)
+    omega = 105.53572088035192
+    ref = onset_orbit(col, omega, rtol=1e-5, stability=False)
+    res = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-3)
+    assert ref.converged and res.converged, (ref.message, res.message)
+    assert abs(res.gamma / ref.gamma - 1) <= res.error_bound + ref.error_bound
+    assert res.discretisation_error > 0  # the step check ran and counted
+
+
 def test_the_discretisation_check_refines_the_step_until_the_onset_stops_moving():
     # Oracle: the analytic onset a_true of a model whose step shifts it by shift0 (dt/dt0)².
     # Unchecked, the search converges on the coarse model's onset (1e-3 off at rtol 1e-4);

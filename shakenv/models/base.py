@@ -222,6 +222,17 @@ class Model:
         """
         return None
 
+    def tightened(self, answer: Answer, margin_tol: float) -> Model | None:
+        """This model judging its margins to ``margin_tol`` (margin units, g), with the
+        discretisation of the run behind ``answer``, or None (the default: the model's
+        margins carry no tolerance of their own, or it is already that tight).
+
+        A search whose margin falls slowly through zero (``-dm/d ln A0`` well below 1)
+        turns a margin error e into an error e / slope of Gamma_c: it tightens the runs'
+        tolerance by that slope (``analysis.critical``).
+        """
+        return None
+
     def restarted(self, answer: Answer) -> Model | None:
         """This model with its runs started from the state the run behind ``answer``
         ended in (the time-domain model: its ``final_state``), or None (the default: the

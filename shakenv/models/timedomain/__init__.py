@@ -76,6 +76,18 @@ class TimeDomainModel(Model):
         """The same runs at half the step of ``answer``'s (and its method)."""
         return self._at_step(answer, 0.5)
 
+    def tightened(self, answer: Answer, margin_tol: float) -> TimeDomainModel | None:
+        """The same runs (step and method of ``answer``'s run) judging their margins to
+        ``margin_tol``, or None where that run's tolerance was no looser."""
+        used = getattr(answer.detail, "margin_tol", math.nan)
+        if not (math.isfinite(used) and margin_tol < used):
+            return None
+        out = self._at_step(answer, 1.0)
+        if out is not None:
+            out = type(self)(**{**out.config, "margin_tol": float(margin_tol)})
+            out._state = self._state
+        return out
+
     def restarted(self, answer: Answer) -> TimeDomainModel | None:
         """The same runs (same step and method as ``answer``'s run) started from the state
         that run ended in (``SimResult.final_state``, at drive phase 0), or None where it
