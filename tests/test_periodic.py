@@ -521,6 +521,29 @@ def test_brentq_closing_on_a_lost_orbit_is_not_an_onset(col, omega):
     assert on.converged or on.error_bound > 1e-4
 
 
+def test_a_level_that_closes_on_a_fold_does_not_judge_the_levels_after_it():
+    # tooling.crosscheck --seed 1, scene 91: a weakly damped short column whose levels of
+    # harmonics include one where brentq closed on a fold (no onset there). Its
+    # amplitude used to count as a level's onset in the level difference and the tail's
+    # calibration, and the search ended not converged (bound 1.2e-3); now it converges
+    # at rtol 1e-4 (bound 1.2e-5). Oracle: the time-domain kernel at dt = 5e-6 s started on
+    # the onset orbit (stable, Floquet multiplier 0.91; 60 periods) holds at 0.9999 x the
+    # onset amplitude and separates at 1.0001 x (margins +3.3e-6 g and -1.4e-4 g, beyond
+    # that step's error, ~2e-7 g at the 105.5 rad/s onset above). The time-domain search
+    # from the linear state cannot say: its runs fall onto a separated state from
+    # Gamma = 0.9606 on (it says the onset depends on the start)
+    col = Column(n_beads=9, length=0.32876717367908187, kappa=213328.84870713574,
+                 beta=3.042928752917417)
+    omega = 45.675631829757414
+    on = onset_orbit(col, omega, rtol=1e-4)
+    assert on.converged and on.error_bound <= 1e-4, on.message
+    state = (on.orbit.w[0].copy(), on.orbit.v[0].copy())
+    for factor, separates in ((0.9999, False), (1.0001, True)):
+        run = simulate(col, Drive(factor * on.amplitude, omega), periods=60,
+                       criterion="force", dt=5e-6, state=state)
+        assert run.separated == separates, (factor, run.margin_force)
+
+
 def test_the_periodic_model_pays_each_certifying_onset_once():
     # Oracle: a fresh model's answer. Two drives above the onset at one frequency (the
     # paper's bisection probes a frequency at several amplitudes): the second takes the

@@ -1639,24 +1639,32 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
             slope = solver.margin_slope(solver.top_min()[1], -solver.sol[1])
         log_slope, ln_tail = _ln_amp_tail(meas, amp, slope, g)
         tail = ln_tail.estimate
-        ok, gamma_error = levels.add(math.log(amp), ln_tail)
-        if ok and auto and prior is not None and len(levels.history) == 1:
-            # a continued onset accepted on its first level with the neighbour's
-            # calibration: the answer has not yet been seen not to move with H; solve it
-            # on a coarser level too (cheaper: (2/3)³ of an elimination per step, from
-            # this orbit) and judge the pair as any two levels
-            below, its, facts = _coarser_onset(column, omega, h, w, amp, rtol, budget)
-            iterations += its
-            factorizations += facts
-            ok, gamma_error = (levels.add_below(*below) if below is not None
-                               else (False, gamma_error))
         # a brentq root that is not a zero of the top force: no onset at this level, or
         # one uncertain by the margin left there (``_root_error``)
         root_margin = search.root_margin
         root_error = _root_error(root_margin, log_slope, rtol)
-        if root_error:
-            gamma_error += root_error
-            ok = ok and gamma_error <= rtol
+        if auto and not math.isfinite(root_error):
+            # brentq closed on a fold or a lost orbit: the level has no onset, and its
+            # amplitude, not being one, neither judges nor calibrates the other levels
+            # (N = 97, beta = 4.7 m²/s, 46.1 rad/s: a fold at H = 192 with a spectral tail
+            # of 1e-10, 3.3e-3 from the roots at H = 96 and 200, calibrated the tail of
+            # H = 200 by 3e7 and gave Gamma_c an error bound of 5.8e4)
+            ok, gamma_error = False, math.inf
+        else:
+            ok, gamma_error = levels.add(math.log(amp), ln_tail)
+            if ok and auto and prior is not None and len(levels.history) == 1:
+                # a continued onset accepted on its first level with the neighbour's
+                # calibration: the answer has not yet been seen not to move with H; solve
+                # it on a coarser level too (cheaper: (2/3)³ of an elimination per step,
+                # from this orbit) and judge the pair as any two levels
+                below, its, facts = _coarser_onset(column, omega, h, w, amp, rtol, budget)
+                iterations += its
+                factorizations += facts
+                ok, gamma_error = (levels.add_below(*below) if below is not None
+                                   else (False, gamma_error))
+            if root_error:
+                gamma_error += root_error
+                ok = ok and gamma_error <= rtol
         if not auto or ok or h >= MAX_HARMONICS:
             if not auto:
                 gamma_error = tail + root_error
