@@ -124,9 +124,10 @@ class CriticalResult:
         the step, ``Model.refined``), included in ``error_bound``; 0 where the model has
         no such check.
     refined_model : Model or None
-        Where the discretisation check refined the step: the model whose runs gave
-        ``bracket`` (``TimeDomainModel(dt=..., method=...)``; re-run its ends with its
-        options, not the coarse ones). None otherwise.
+        Where the discretisation check refined the step, or the search tightened its
+        runs' margin tolerance (docs/physics.md 5.9): the model whose runs gave
+        ``bracket`` (``TimeDomainModel(dt=..., method=..., margin_tol=...)``; re-run its
+        ends with its options, not the coarse ones). None otherwise.
     """
 
     gamma: float
@@ -194,12 +195,31 @@ def _close(cnt: _Counter, root: float, rtol: float) -> float:
     return min(max(root, lo), hi) if lo <= hi else root
 
 
+def _rerun_loose(cnt: _Counter) -> None:
+    """Run again, under the search's current margin tolerance, every run at or below the
+    bracket's upper end whose verdict was uncertain (finite error >= |margin|) under a
+    looser one, until none is left (a rerun can make another such run an end)."""
+    while True:
+        top = cnt.bracket()[1]
+        if not top > 0.0:
+            top = math.inf  # no separating run left: every uncertain one
+        loose = [a for a, m in cnt.points
+                 if 0.0 < a <= top and abs(m) <= cnt.errors.get(a, 0.0) < math.inf
+                 and cnt.tol_of.get(a, math.inf) > cnt.margin_tol]
+        if not loose:
+            return
+        for a in loose:
+            cnt.rerun(a)
+
+
 def _tighten(active: list, cnt: _Counter, answers: dict, rtol: float) -> bool:
     """Tighten the margin tolerance of the search's runs (``active[0]``, replaced in
     place) to ``MARGIN_TOL_PER_RTOL`` rtol times the margin's local slope where that
-    is below 1; True if it did. Needs a bracket, and a run of the current model at its
-    upper end (whose step and method the tighter runs keep; the model declines where
-    that run's tolerance was no looser)."""
+    is below 1; True if it did. Needs a bracket with a run at its upper end (whose step
+    and method the tighter runs keep; the model declines where that run's tolerance was
+    no looser). The tolerance falls only where it would by more than ``TIGHTEN_MARGIN``
+    (the first time: against the tolerance of that run, where its result says,
+    ``margin_tol``)."""
     lo, hi = cnt.bracket()
     if not (math.isfinite(lo) and math.isfinite(hi) and hi in answers):
         return False
@@ -208,7 +228,8 @@ def _tighten(active: list, cnt: _Counter, answers: dict, rtol: float) -> bool:
         return False
     floor = MARGIN_TOL_PER_RTOL * rtol / MAX_TIGHTENING
     want = max(MARGIN_TOL_PER_RTOL * rtol * slope, floor)
-    if cnt.tightenings >= MAX_TIGHTENINGS or not cnt.margin_tol > TIGHTEN_MARGIN * want:
+    used = min(cnt.margin_tol, getattr(answers[hi].detail, "margin_tol", math.inf))
+    if cnt.tightenings >= MAX_TIGHTENINGS or not used > TIGHTEN_MARGIN * want:
         return False
     tight = active[0].tightened(answers[hi], want)
     if tight is None:
@@ -439,11 +460,13 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
 
     Each evaluation gives the margin, its error (``Answer.error_bound``: the time-domain
     run's margin error) and whether the computation was stable; uncertain verdicts widen
-    the error bound instead of failing the search (``_Counter.error_bound``). Once the
-    bracket has closed, the discretisation check (``_discretisation_error``) adds the
-    error of the model's step to the bound; where that alone misses rtol the search is
-    redone around the bracket with the step halved, at most ``refinements`` times
-    (negative: no check).
+    the error bound instead of failing the search (``_Counter.error_bound``); where they
+    leave the bound above rtol and the margin falls slowly, the runs' margin tolerance is
+    tightened by its slope and those runs are run again (``_tighten``). Once the bracket
+    is narrower than rtol (closed, or with uncertain ends), the discretisation check
+    (``_discretisation_error``) adds the error of the model's step to the bound; where
+    that alone misses rtol the search is redone around the bracket with the step halved,
+    at most ``refinements`` times (negative: no check).
     """
     g = column.gravity
     w2 = omega * omega
@@ -525,17 +548,23 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             # errors, and the margin's slope says their tolerance was too loose: tighten
             # it, run those runs again, search the bracket that is left again
             b_now, _, why_now = cnt.error_bound()
-            if b_now < rtol or not why_now or not _tighten(active, cnt, answers, rtol):
+            if not (rtol <= b_now < math.inf and why_now) \
+                    or not _tighten(active, cnt, answers, rtol):
                 break
-            top = cnt.bracket()[1]
-            for a, m in list(cnt.points):
-                if (0.0 < a <= top and cnt.errors.get(a, 0.0) >= abs(m)
-                        and cnt.tol_of.get(a, math.inf) > cnt.margin_tol):
-                    cnt.rerun(a)
+            _rerun_loose(cnt)
             b_lo, b_hi = cnt.bracket()
-            if not b_hi > 0.0:
+            if not b_hi > 0.0:  # every separating run holds when judged tighter
+                lo, hi = b_lo, b_hi
+                root = b_lo
                 break
             root, lo, hi = solve(b_lo if b_lo > 0.0 else 0.0, b_hi)
+            _rerun_loose(cnt)  # a run of the search before may have become an end
+            if cnt.bracket() != (lo, hi):
+                b_lo, b_hi = cnt.bracket()
+                if not b_hi > 0.0:
+                    lo, hi, root = b_lo, b_hi, b_lo
+                    break
+                root, lo, hi = solve(b_lo if b_lo > 0.0 else 0.0, b_hi)
         bound, width, why = cnt.error_bound()
         disc, fine, disc_note = 0.0, None, ""
         start_note = ""
@@ -560,7 +589,8 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             and fine is not None and refinements > 0 and cnt.all_stable:
         return _refined_search(fine, cnt, column, omega, rtol=rtol, criterion=criterion,
                                search=search, progress=progress, max_gamma=max_gamma,
-                               t0=t0, refinements=refinements, width=width + disc,
+                               t0=t0, refinements=refinements,
+                               width=(width if bound < rtol else bound) + disc,
                                note=disc_note)
     plain, bound = bound, bound + disc
     converged = bool(bound < rtol and cnt.all_stable and not start_note)
@@ -585,12 +615,16 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
         msg += f" (bracket end: {notes[0]})"
     if not converged and column.beta == 0.0:
         msg += "; " + _undamped_note(column, omega)
+    if cnt.tightenings:
+        msg += (f" (the runs' margin tolerance tightened to {cnt.margin_tol:.2g} for the "
+                f"margin's slope: {active[0]!r})")
     return CriticalResult(gamma=root / amp_of, amplitude=root, bracket=(lo, hi),
                           n_simulations=cnt.n, simulated_time=cnt.sim_time,
                           wall_time=time.perf_counter() - t0, converged=converged,
                           model=mdl.name, criterion=criterion, error_bound=bound,
                           search=search, omega=omega, message=msg, n_evaluations=cnt.n,
-                          discretisation_error=disc)
+                          discretisation_error=disc,
+                          refined_model=active[0] if cnt.tightenings else None)
 
 
 def _start_dependence(mdl: Model, cnt: _Counter, answers: dict, column: Column,

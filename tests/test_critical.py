@@ -216,14 +216,22 @@ def test_a_slowly_falling_margin_tightens_the_runs_tolerance():
                             rtol=rtol)
     assert not stuck.converged
     assert abs(stuck.amplitude / a_true - 1) <= stuck.error_bound
+    # a margin that falls fast enough needs no tightening, and a search that meets rtol
+    # without it does the same runs whether the model can tighten or not
+    steep = [critical_froude(PAPER, omega, model=_biased_model(a_true, 0.5, t), rtol=rtol)
+             for t in (True, False)]
+    assert all(r.converged for r in steep)
+    assert steep[0].amplitude == steep[1].amplitude
+    assert steep[0].n_simulations == steep[1].n_simulations
+    assert steep[0].refined_model is None
 
 
 def test_the_time_domain_search_tightens_its_margins_where_the_margin_falls_slowly():
     # A default-distribution column (seed 7's seventh draw) at 105.5 rad/s: the force
     # margin falls by only 0.067 per unit ln A0 at the onset. Before the runs' tolerance
-    # followed that slope the search ended unconverged at rtol 1e-3 with its ends
-    # uncertain and, never reaching its step check, 1.2e-3 below the onset at the default
-    # step (Gamma_c 0.88574). Oracle: the periodic model's onset (independent method,
+    # followed that slope the search ended unconverged at rtol 1e-3 and 1e-4 with its
+    # ends uncertain and, never reaching its step check, 1.2e-3 below the onset at the
+    # default step (Gamma_c 0.88574). Oracle: the periodic model's onset (independent method,
     # converged at rtol 1e-5), within the two error bounds; fixed-step searches at
     # dt = 1e-4 ... 1.25e-5 s converge on it at second order (Richardson 0.886806
     # against 0.886809, docs/physics.md 4)
@@ -231,10 +239,11 @@ def test_the_time_domain_search_tightens_its_margins_where_the_margin_falls_slow
                  beta=12.242891930028222)
     omega = 105.53572088035192
     ref = onset_orbit(col, omega, rtol=1e-5, stability=False)
-    res = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-3)
+    res = critical_froude(col, omega, criterion="force", model="timedomain", rtol=1e-4)
     assert ref.converged and res.converged, (ref.message, res.message)
     assert abs(res.gamma / ref.gamma - 1) <= res.error_bound + ref.error_bound
     assert res.discretisation_error > 0  # the step check ran and counted
+    assert res.refined_model.sim_options()["margin_tol"] < 1e-5  # tightened
 
 
 def test_the_discretisation_check_refines_the_step_until_the_onset_stops_moving():

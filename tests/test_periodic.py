@@ -529,7 +529,8 @@ def test_a_level_that_closes_on_a_fold_does_not_judge_the_levels_after_it():
     # at rtol 1e-4 (bound 1.2e-5). Oracle: the time-domain kernel at dt = 5e-6 s started on
     # the onset orbit (stable, Floquet multiplier 0.91; 60 periods) holds at 0.9999 x the
     # onset amplitude and separates at 1.0001 x (margins +3.3e-6 g and -1.4e-4 g, beyond
-    # that step's error, ~2e-7 g at the 105.5 rad/s onset above). The time-domain search
+    # the runs' margin errors; the step's error at 5e-6 s measured ~2e-7 g at the
+    # 105.5 rad/s onset above, a stiffer scene). The time-domain search
     # from the linear state cannot say: its runs fall onto a separated state from
     # Gamma = 0.9606 on (it says the onset depends on the start)
     col = Column(n_beads=9, length=0.32876717367908187, kappa=213328.84870713574,
@@ -542,6 +543,7 @@ def test_a_level_that_closes_on_a_fold_does_not_judge_the_levels_after_it():
         run = simulate(col, Drive(factor * on.amplitude, omega), periods=60,
                        criterion="force", dt=5e-6, state=state)
         assert run.separated == separates, (factor, run.margin_force)
+        assert abs(run.margin_force) > run.margin_error, (factor, run.margin_error)
 
 
 def test_the_periodic_model_pays_each_certifying_onset_once():

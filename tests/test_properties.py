@@ -275,14 +275,16 @@ def _prop_critical_nonlinear(col, omega, criterion):
     event("converged" if res.converged else "not converged")
     if res.converged:
         lo, hi = res.bracket
-        # the step the bracket's runs used (the search's step check may have halved it)
+        # the step and margin tolerance the bracket's runs used (the search's step check
+        # may have halved the step, its slope check tightened the tolerance)
         fine = res.refined_model.sim_options() if res.refined_model is not None else {}
         step = {k: fine[k] for k in ("dt", "method") if k in fine}
+        tol = fine.get("margin_tol", 0.1 * 1e-2)
         for amp, sep in ((lo, False), (hi, True)):
             if amp == 0.0:
                 continue
             r = simulate(col, Drive(amp, omega), criterion=criterion,
-                         margin_tol=0.1 * 1e-2, **opts, **step)
+                         margin_tol=tol, **opts, **step)
             assert r.separated is sep, (col.describe(), omega, amp, r.margin)
 
 
