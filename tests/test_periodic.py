@@ -546,6 +546,30 @@ def test_a_level_that_closes_on_a_fold_does_not_judge_the_levels_after_it():
         assert abs(run.margin_force) > run.margin_error, (factor, run.margin_error)
 
 
+@pytest.mark.parametrize("omega", [30.0, 60.0])
+def test_a_bordered_root_handed_over_is_found_by_the_later_phases(monkeypatch, omega):
+    # The bordered Newton hands its root over (returns None) where another local minimum
+    # of the top force is already below zero there (``BRANCH_TOL``): the later phases,
+    # on the global minimum, must find the onset. No onset of the surveys reaches that
+    # guard, so it is forced here at every root. Before, a finer level started on the
+    # coarser onset (whose orbit pulls at this level) had no holding orbit, the Newton
+    # phase approached the root from the pulling side only, brentq had no bracket and the
+    # search failed ("A0 bracket [0, ...]"); now orbits just below are probed
+    # (``_probe_below``). Oracle: the same onset without the hand-over, within both bounds
+    ref = onset_orbit(PAPER, omega, rtol=1e-4, stability=False)
+    found = O._OnsetSearch.bordered_phase
+
+    def handed_over(self, *args, **kwargs):
+        found(self, *args, **kwargs)
+        return None
+
+    monkeypatch.setattr(O._OnsetSearch, "bordered_phase", handed_over)
+    alt = onset_orbit(PAPER, omega, rtol=1e-4, stability=False)
+    assert ref.converged and alt.converged, alt.message
+    assert "brentq" in alt.message
+    assert abs(alt.gamma / ref.gamma - 1) <= ref.error_bound + alt.error_bound
+
+
 def test_the_periodic_model_pays_each_certifying_onset_once():
     # Oracle: a fresh model's answer. Two drives above the onset at one frequency (the
     # paper's bisection probes a frequency at several amplitudes): the second takes the

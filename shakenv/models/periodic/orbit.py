@@ -1332,7 +1332,8 @@ class _OnsetSearch:
         minimum it was on (``_Solver.top_min_near``) to its own zero, then looks at the
         global minimum there. If another local minimum is already below zero, the onset
         lies on that one, at a lower A0, and this phase gives up (the later phases work
-        on the global minimum); else this is the onset. (A guard: in 216 onsets of
+        on the global minimum: with the hand-over forced at every root they find the
+        same onsets, a test); else this is the onset. (A guard: in 216 onsets of
         ``tooling.onset_survey`` seeds 7 and 11 the followed minimum differed from the
         global one at 32 of 676 look-ups, but never at a root.) Returns (w, A0) at the
         root, or None (no convergence, the followed minimum lost, or another one below
@@ -1500,6 +1501,17 @@ class _OnsetSearch:
             self.solve_at(self.lo * (1.0 + step))
             step *= 4.0
 
+    def _probe_below(self) -> None:
+        """Bound the bracket from below where no orbit has held yet (lo = 0, e.g. a finer
+        level started on the coarser onset, whose orbit pulls at this level, and Newton
+        phases that approached the root from the pulling side only, as a concave margin
+        makes them): orbits at hi (1 - s), s = 1e-4, 4e-4, ... up to 0.4, until one
+        holds."""
+        step = 1e-4
+        while not self.lo > 0 and math.isfinite(self.hi) and step <= 0.4:
+            self.solve_at(self.hi * (1.0 - step))
+            step *= 4.0
+
     def run(self) -> tuple[np.ndarray | None, float, str]:
         got = self.bordered_phase()  # from the start orbit: usually enough
         if got is not None:
@@ -1512,6 +1524,8 @@ class _OnsetSearch:
                 return got[0], got[1], "converged"
         if self.lo > 0 and not math.isfinite(self.hi):
             self._probe_above()
+        elif not self.lo > 0 and math.isfinite(self.hi) and self.points:
+            self._probe_below()
         got = self.brent_phase()
         if got is not None:
             return got[0], got[1], "converged (brentq: the top force minimum has kinks)"
