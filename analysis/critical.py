@@ -543,6 +543,18 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             return (root, *cnt.bracket())
 
         root, lo, hi = solve(*br)
+
+        def again() -> bool:
+            """Search the bracket that is left (True), or give up (False) where no run
+            separates any more."""
+            nonlocal root, lo, hi
+            b_lo, b_hi = cnt.bracket()
+            if not b_hi > 0.0:  # every separating run holds when judged tighter
+                lo, hi, root = b_lo, b_hi, b_lo
+                return False
+            root, lo, hi = solve(b_lo if b_lo > 0.0 else 0.0, b_hi)
+            return True
+
         for _ in range(MAX_TIGHTENINGS):
             # the bound misses rtol because runs hold or separate only within their margin
             # errors, and the margin's slope says their tolerance was too loose: tighten
@@ -552,19 +564,11 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
                     or not _tighten(active, cnt, answers, rtol):
                 break
             _rerun_loose(cnt)
-            b_lo, b_hi = cnt.bracket()
-            if not b_hi > 0.0:  # every separating run holds when judged tighter
-                lo, hi = b_lo, b_hi
-                root = b_lo
+            if not again():
                 break
-            root, lo, hi = solve(b_lo if b_lo > 0.0 else 0.0, b_hi)
             _rerun_loose(cnt)  # a run of the search before may have become an end
-            if cnt.bracket() != (lo, hi):
-                b_lo, b_hi = cnt.bracket()
-                if not b_hi > 0.0:
-                    lo, hi, root = b_lo, b_hi, b_lo
-                    break
-                root, lo, hi = solve(b_lo if b_lo > 0.0 else 0.0, b_hi)
+            if cnt.bracket() != (lo, hi) and not again():
+                break
         bound, width, why = cnt.error_bound()
         disc, fine, disc_note = 0.0, None, ""
         start_note = ""
