@@ -555,7 +555,7 @@ def test_a_bordered_root_handed_over_is_found_by_the_later_phases(monkeypatch, o
     # coarser onset (whose orbit pulls at this level) had no holding orbit, the Newton
     # phase approached the root from the pulling side only, brentq had no bracket and the
     # search failed ("A0 bracket [0, ...]"); now orbits just below are probed
-    # (``_probe_below``). Oracle: the same onset without the hand-over, within both bounds
+    # (``_OnsetSearch._probe``). Oracle: the same onset without the hand-over, within both bounds
     ref = onset_orbit(PAPER, omega, rtol=1e-4, stability=False)
     found = O._OnsetSearch.bordered_phase
 

@@ -1471,7 +1471,7 @@ class _OnsetSearch:
                 if attempt == 1 or not self.lo > 0:
                     return None
                 if not math.isfinite(self.hi):
-                    self._probe_above()
+                    self._probe(above=True)
                 if not self.lo < self.hi < math.inf:
                     return None
         if root is None:
@@ -1491,25 +1491,22 @@ class _OnsetSearch:
         amp, w, _ = min(self.points, key=lambda p: abs(p[0] - root))
         return w, amp
 
-    def _probe_above(self) -> None:
-        """Bound the bracket from above where nothing has failed or pulled yet (hi = inf,
-        e.g. after the Newton phases stalled just below a fold where the orbit ceases to
-        exist with the top force still positive): orbits at lo (1 + s), s = 1e-4, 4e-4,
-        ... up to 1, until one fails or its top force pulls."""
-        step = 1e-4
-        while not math.isfinite(self.hi) and step <= 1.0:
-            self.solve_at(self.lo * (1.0 + step))
-            step *= 4.0
+    def _probe(self, above: bool) -> None:
+        """Bound an open bracket by orbits just beyond its bounded end, s = 1e-4, 4e-4, ...
 
-    def _probe_below(self) -> None:
-        """Bound the bracket from below where no orbit has held yet (lo = 0, e.g. a finer
-        level started on the coarser onset, whose orbit pulls at this level, and Newton
-        phases that approached the root from the pulling side only, as a concave margin
-        makes them): orbits at hi (1 - s), s = 1e-4, 4e-4, ... up to 0.4, until one
-        holds."""
+        * above (hi = inf, e.g. after the Newton phases stalled just below a fold where
+          the orbit ceases to exist with the top force still positive): at lo (1 + s), s
+          up to 1, until one fails or its top force pulls;
+        * below (lo = 0, e.g. a finer level started on the coarser onset, whose orbit
+          pulls at this level, and Newton phases that approached the root from the
+          pulling side only, as a concave margin makes them): at hi (1 - s), s up to 0.4,
+          until one holds.
+        """
         step = 1e-4
-        while not self.lo > 0 and math.isfinite(self.hi) and step <= 0.4:
-            self.solve_at(self.hi * (1.0 - step))
+        while step <= (1.0 if above else 0.4):
+            if math.isfinite(self.hi) if above else self.lo > 0:
+                return
+            self.solve_at(self.lo * (1.0 + step) if above else self.hi * (1.0 - step))
             step *= 4.0
 
     def run(self) -> tuple[np.ndarray | None, float, str]:
@@ -1523,9 +1520,9 @@ class _OnsetSearch:
             if got is not None:
                 return got[0], got[1], "converged"
         if self.lo > 0 and not math.isfinite(self.hi):
-            self._probe_above()
+            self._probe(above=True)
         elif not self.lo > 0 and math.isfinite(self.hi) and self.points:
-            self._probe_below()
+            self._probe(above=False)
         got = self.brent_phase()
         if got is not None:
             return got[0], got[1], "converged (brentq: the top force minimum has kinks)"

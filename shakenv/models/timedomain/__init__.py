@@ -62,15 +62,16 @@ class TimeDomainModel(Model):
                        **self.sim_options())
         return self.answer_from_result(res, criterion)
 
-    def _at_step(self, answer: Answer, factor: float) -> TimeDomainModel | None:
+    def _at_step(self, answer: Answer, factor: float, **options) -> TimeDomainModel | None:
         """The same runs at ``factor`` times the step of ``answer``'s run and with its
-        method (so that ``method="auto"`` does not switch integrators with the step), or
-        None where the answer has no run behind it."""
+        method (so that ``method="auto"`` does not switch integrators with the step), and
+        ``options`` changed, or None where the answer has no run behind it."""
         res = answer.detail
         dt = getattr(res, "dt", math.nan)
         if not (math.isfinite(dt) and dt > 0):
             return None
-        return type(self)(**{**self.config, "dt": factor * dt, "method": res.method})
+        return type(self)(**{**self.config, "dt": factor * dt, "method": res.method,
+                             **options})
 
     def refined(self, answer: Answer) -> TimeDomainModel | None:
         """The same runs at half the step of ``answer``'s (and its method)."""
@@ -82,9 +83,8 @@ class TimeDomainModel(Model):
         used = getattr(answer.detail, "margin_tol", math.nan)
         if not (math.isfinite(used) and margin_tol < used):
             return None
-        out = self._at_step(answer, 1.0)
+        out = self._at_step(answer, 1.0, margin_tol=float(margin_tol))
         if out is not None:
-            out = type(self)(**{**out.config, "margin_tol": float(margin_tol)})
             out._state = self._state
         return out
 
