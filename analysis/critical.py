@@ -17,6 +17,7 @@ periodic model (each onset warm-started from its neighbour), on a thread pool ot
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections.abc import Sequence
@@ -30,7 +31,7 @@ from scipy.optimize import brentq
 from analysis.machine import available_cores
 from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response
-from shakenv.column import ParameterTypeError, check_int, check_positive, show
+from shakenv.column import ParameterTypeError, check_bool, check_int, check_positive, show
 from shakenv.models import MODELS, Model, get_model
 from shakenv.models.base import Answer, check_criterion
 from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
@@ -78,9 +79,12 @@ class CriticalResult:
     Attributes
     ----------
     gamma : float
-        Critical Froude number Gamma_c = A0 w0² / g (dimensionless).
+        Critical Froude number Gamma_c = A0 w0² / g (dimensionless). Where ``converged``
+        is False it is the search's best estimate, except: max_gamma where nothing
+        separated up to it (a lower bound: Gamma_c > max_gamma), NaN where a given
+        ``bracket`` holds no sign change or the model found no onset at all.
     amplitude : float
-        Critical amplitude A0 in m.
+        Critical amplitude A0 in m (as ``gamma``).
     bracket : (float, float)
         (A-, A+) in m: no separation at A-, separation at A+ (nonlinear model); for the
         linear and continuum models both equal ``amplitude``.
@@ -115,9 +119,11 @@ class CriticalResult:
     message : str
         How the search ended (with ``auto``: which model answered and why).
     n_evaluations : int
-        Model evaluations: time integrations of a search, or 1 for a direct threshold.
+        Model evaluations: time integrations of a search; for a direct threshold what
+        the model counts (``Threshold.evaluations``: 1 onset solve for the periodic
+        model, 0 for the closed forms, which evaluate nothing).
     detail : object
-        The model's own threshold result (``shakenv.periodic.OnsetOrbit``) or None.
+        The model's own threshold result (``shakenv.models.periodic.orbit.OnsetOrbit``) or None.
     discretisation_error : float
         A search's estimate of the relative error of ``gamma`` from the model's
         discretisation (the time-domain model's step: both bracket ends run again at half
@@ -348,7 +354,8 @@ class _Counter:
         if len({x for x, _ in pts}) < 2:
             return math.nan
         x, y = np.array(pts).T
-        return -float(np.polyfit(x, y, 1)[0])
+        # centred: runs 1e-12 apart in ln A0 (rtol near its floor) leave [x, 1] collinear
+        return -float(np.polyfit(x - x.mean(), y, 1)[0])
 
     def error_bound(self) -> tuple[float, float, str]:
         """(relative error bound of the threshold, bracket width, what is uncertain).
@@ -494,7 +501,7 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             b_lo, b_hi = (check_positive("bracket", b, allow_zero=True) for b in bracket)
             if not b_lo < b_hi:
                 raise ValueError(f"bracket must be (Gamma-, Gamma+) with Gamma- < Gamma+, "
-                                 f"got {tuple(show(b) for b in bracket)}")
+                                 f"got ({show(b_lo)}, {show(b_hi)})")
             a_lo, a_hi = b_lo * amp_of, b_hi * amp_of
             ok = (a_lo == 0 or cnt.margin(a_lo) >= 0) and cnt.margin(a_hi) < 0
             br = (a_lo, a_hi) if ok else None
@@ -502,8 +509,11 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
             br = _initial_bracket(cnt, min(guess, amp_max) if math.isfinite(guess) else 0.0,
                                   amp_max, amp_flying=amp_of)
         if br is None:
+            # no sign change: from the linear guess up, Gamma_c > max_gamma (a lower
+            # bound, kept as gamma); in a given bracket, nothing is known of Gamma_c
             return CriticalResult(
-                gamma=max_gamma, amplitude=amp_max,
+                gamma=max_gamma if bracket is None else math.nan,
+                amplitude=amp_max if bracket is None else math.nan,
                 bracket=cnt.bracket(), n_simulations=cnt.n, simulated_time=cnt.sim_time,
                 wall_time=time.perf_counter() - t0, converged=False, model=mdl.name,
                 criterion=criterion, error_bound=math.inf, search=search, omega=omega,
@@ -776,13 +786,39 @@ def _undamped_note(column: Column, omega: float) -> str:
     return note
 
 
-def _from_threshold(thr, t0: float) -> CriticalResult:
-    return CriticalResult(
+def _from_threshold(thr, t0: float, max_gamma: float) -> CriticalResult:
+    """A model's direct threshold as a result; converged only within max_gamma."""
+    res = CriticalResult(
         gamma=thr.gamma, amplitude=thr.amplitude, bracket=thr.bracket, n_simulations=0,
         simulated_time=0.0, wall_time=time.perf_counter() - t0, converged=thr.converged,
         model=thr.model, criterion=thr.criterion, error_bound=thr.error_bound,
         search="none", omega=thr.omega, message=thr.message,
         n_evaluations=thr.evaluations, detail=thr.detail)
+    if res.converged and not res.gamma <= max_gamma:
+        # not an estimate of the onset where the search would give up too
+        res = replace(res, converged=False, message=(
+            f"{res.model} model: Gamma = {res.gamma:.3g} is beyond max_gamma = "
+            f"{max_gamma:g}: not an estimate of the onset"))
+    return res
+
+
+def _check_search_arguments(column, rtol, criterion, search, max_gamma,
+                            check_discretisation) -> tuple[float, float]:
+    """The checks ``critical_froude`` and ``critical_curve`` share; (rtol, max_gamma)."""
+    if not isinstance(column, Column):
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
+    try:
+        rtol = check_positive("rtol", rtol)
+    except ValueError as err:
+        raise ValueError(f"rtol must lie in [{MIN_RTOL:g}, 1), got {show(rtol)}") from err
+    if not MIN_RTOL <= rtol < 1:
+        raise ValueError(f"rtol must lie in [{MIN_RTOL:g}, 1), got {show(rtol)}")
+    check_criterion(criterion)
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    check_bool("check_discretisation", check_discretisation)
+    return rtol, check_positive("max_gamma", max_gamma)
 
 
 def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
@@ -800,14 +836,14 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     omega : float
         Drive angular frequency in rad/s (> 0).
     rtol : float
-        Relative tolerance of Gamma_c, in (0, 1): the bracket width of a search, the
+        Relative tolerance of Gamma_c, in [1e-12, 1): the bracket width of a search, the
         truncation tolerance of the periodic model, and for ``auto`` the bound a cheaper
         model must meet.
     criterion : {"geometric", "force"}
         Separation criterion (see ``shakenv.simulate``).
     model : str, Model subclass or instance
         A name of ``shakenv.models.MODELS`` ("continuum", "linear", "periodic",
-        "timedomain" (alias "nonlinear"), "auto", the default), or a model.
+        "timedomain" (alias "nonlinear"), "curve", "auto", the default), or a model.
     search : {"brent", "bisect"}
         The search for models without a direct threshold (the time-domain model).
     progress : bool
@@ -849,20 +885,9 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         change of the margin; where runs below it do not converge it says so, but it cannot
         rule out separating windows it never probed.
     """
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
     omega = check_positive("omega", omega, unit="rad/s")
-    rtol = check_positive("rtol", rtol)
-    if rtol >= 1:
-        raise ValueError(f"rtol must lie in (0, 1), got {show(rtol)}")
-    check_criterion(criterion)
-    if search not in SEARCHES:
-        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
-    if not isinstance(check_discretisation, (bool, np.bool_)):
-        raise ValueError(f"check_discretisation must be True or False, got "
-                         f"{check_discretisation!r}")
-    max_gamma = check_positive("max_gamma", max_gamma)
+    rtol, max_gamma = _check_search_arguments(column, rtol, criterion, search, max_gamma,
+                                              check_discretisation)
     w2 = omega * omega
     amp_of = column.gravity / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
     if not (math.isfinite(amp_of) and amp_of > 0.0):
@@ -883,12 +908,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
                           progress=progress, max_gamma=max_gamma, bracket=bracket, t0=t0,
                           refinements=MAX_REFINEMENTS if check_discretisation else -1)
         else:
-            res = _from_threshold(thr, t0)
-            if res.converged and not res.gamma <= max_gamma:
-                # not an estimate of the onset where the search would give up too
-                res = replace(res, converged=False, message=(
-                    f"{res.model} model: Gamma = {res.gamma:.3g} is beyond max_gamma = "
-                    f"{max_gamma:g}: not an estimate of the onset"))
+            res = _from_threshold(thr, t0, max_gamma)
         if res.converged:
             break
         tried.append(f"{cand.name}: {res.message}")
@@ -901,6 +921,16 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
             why += "; not converged before it: " + "; ".join(failed)
         res = replace(res, message=f"{why}; {res.message}")
     return res
+
+
+#: the smallest rtol of a critical search: the periodic model's floor (a time-domain
+#: margin is not resolved that finely either, and its runs' amplitudes would differ in
+#: their last bits)
+MIN_RTOL = 1e-12
+
+#: the keyword arguments of ``critical_froude`` that ``critical_curve`` passes on
+_CURVE_KEYWORDS = ("rtol", "criterion", "model", "search", "max_gamma", "bracket",
+                   "sim_options", "model_options", "check_discretisation")
 
 
 def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | None = None,
@@ -917,14 +947,25 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
     number of cores. Keyword arguments go to ``critical_froude``. Results are in the
     order of ``omegas``.
     """
-    om = np.atleast_1d(check_omega(omegas, allow_zero=False)).astype(float)
+    om = np.atleast_1d(check_omega(omegas, allow_zero=False, name="omegas")).astype(float)
+    if om.ndim != 1:
+        raise ValueError(f"omegas must be a 1-d sequence of frequencies (rad/s), got an "
+                         f"array of shape {om.shape}")
     kw.pop("progress", None)
+    unknown = set(kw) - set(_CURVE_KEYWORDS)
+    if unknown:
+        raise TypeError(f"critical_curve got unknown keyword argument(s) "
+                        f"{', '.join(sorted(unknown))}; allowed: "
+                        f"{', '.join(_CURVE_KEYWORDS)} (those of critical_froude)")
+    defaults = {k: p.default for k, p in inspect.signature(critical_froude).parameters.items()
+                if k in _CURVE_KEYWORDS}
+    args = {**defaults, **kw}
+    rtol, max_gamma = _check_search_arguments(column, args["rtol"], args["criterion"],
+                                              args["search"], args["max_gamma"],
+                                              args["check_discretisation"])
+    criterion = args["criterion"]
     out: list[CriticalResult | None] = [None] * om.size
-    mdl = _model(kw.get("model", "auto"), kw.get("model_options"), kw.get("sim_options"),
-                 kw.get("rtol", 1e-3))
-    criterion = kw.get("criterion", "geometric")
-    rtol = kw.get("rtol", 1e-3)
-    check_criterion(criterion)
+    mdl = _model(args["model"], args["model_options"], args["sim_options"], rtol)
     bar = progress_bar(total=om.size, desc="critical curve", unit="omega", enabled=progress)
     workers = available_cores() if workers is None else check_int(
         "workers", workers, minimum=1, what="processes or threads for the curve")
@@ -933,7 +974,7 @@ def critical_curve(column: Column, omegas: Sequence[float], *, workers: int | No
         t_share = 0.0
         for i, thr in enumerate(curve):
             if thr is not None and thr.converged:
-                out[i] = _from_threshold(thr, time.perf_counter() - thr.wall_time)
+                out[i] = _from_threshold(thr, time.perf_counter() - thr.wall_time, max_gamma)
                 t_share += thr.wall_time
     todo = [i for i, r in enumerate(out) if r is None]
     if todo:

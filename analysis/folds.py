@@ -102,8 +102,8 @@ class HysteresisSweep:
 def _leg(column, omega, gammas, criterion, state, opts):
     margins, seps, resps, convs = [], [], [], []
     for g in gammas:
-        res = simulate(column, Drive.from_froude(float(g), omega), criterion=criterion,
-                       state=state, **opts)
+        res = simulate(column, Drive.from_froude(float(g), omega, column.gravity),
+                       criterion=criterion, state=state, **opts)
         state = res.final_state
         margins.append(res.margin)
         seps.append(res.separated)

@@ -85,7 +85,7 @@ from scipy import stats
 from scipy.optimize import least_squares
 
 from shakenv import Column
-from shakenv.column import check_finite, check_int, show
+from shakenv.column import check_bool, check_finite, check_int, show
 from shakenv.models.base import check_criterion
 from shakenv.models.bounds import linear_threshold
 from shakenv.models.continuum import inverse_response as continuum_inverse_response
@@ -185,13 +185,7 @@ def check_data(omegas, gammas, sigma=None, *, n_params: int = 2,
         raise ValueError("labels must name every row")
     if estimate_sigma is None:
         estimate_sigma = sigma is None
-    need = n_params + (1 if estimate_sigma else 0)
-    if om.size < need:
-        why = " (with sigma estimated from the scatter: one more than the parameters)" \
-            if estimate_sigma else ""
-        raise ValueError(f"{om.size} data point(s) cannot determine {n_params} parameter(s): "
-                         f"need at least {need}{why}")
-    for i in range(om.size):
+    for i in range(om.size):  # the rows first: a bad row is named, not only counted
         if not math.isfinite(om[i]):
             raise ValueError(f"{_row(i, None, labels)}: omega must be finite, got "
                              f"{show(om[i])}")
@@ -215,6 +209,12 @@ def check_data(omegas, gammas, sigma=None, *, n_params: int = 2,
         if i > 0 and om[i] < om[i - 1]:
             raise ValueError(f"{_row(i, om[i], labels)}: frequencies must be sorted "
                              f"increasingly (the row before has omega = {om[i - 1]:g} rad/s)")
+    need = n_params + (1 if estimate_sigma else 0)
+    if om.size < need:
+        why = " (with sigma estimated from the scatter: one more than the parameters)" \
+            if estimate_sigma else ""
+        raise ValueError(f"{om.size} data point(s) cannot determine {n_params} parameter(s): "
+                         f"need at least {need}{why}")
     sg = None
     if sigma is not None:
         if np.ndim(sigma) == 0:
@@ -1188,8 +1188,7 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
                          f"{show(jacobian)}")
     if start not in ("continuum", "column"):
         raise ValueError(f"start must be 'continuum' or 'column', got {show(start)}")
-    if not isinstance(stability, bool):
-        raise ValueError(f"stability must be True or False, got {show(stability)}")
+    check_bool("stability", stability)
     level = check_finite("level", level)
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must lie in (0, 1), got {show(level)}")

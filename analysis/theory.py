@@ -293,9 +293,15 @@ def _bessel_zeros_cached(count: int) -> tuple[float, ...]:
     return tuple(zeros)
 
 
+#: most zeros (resonances) computed at once: 1e5 take ~3 s (a continuum column's k-th
+#: resonance describes a discrete one of N beads only for k << N)
+MAX_COUNT = 100_000
+
+
 def _check_count(count: int) -> int:
-    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-        raise ValueError(f"count must be an integer >= 1, got {count!r}")
+    if (isinstance(count, bool) or not isinstance(count, int | np.integer)
+            or not 1 <= count <= MAX_COUNT):
+        raise ValueError(f"count must be an integer in [1, {MAX_COUNT}], got {count!r}")
     return int(count)
 
 
@@ -344,10 +350,12 @@ def _chunks(sc: _Scene, first: int = 8 * _POINTS_PER_FEATURE):
         if w_new.size:
             used += w_new.size
             if used > _MAX_SCAN_POINTS:
+                hint = ("too small: the resonance wells are too narrow to scan; use beta >= "
+                        "~1e-9 m²/s" if sc.beta < 1.0 else "so large that what the scan "
+                        "looks for lies beyond its reach")
                 raise ValueError(
-                    f"beta = {sc.beta!r} m²/s is too small for this scan: the search passed "
-                    f"w = {w_new[0]:.6g} rad/s ({used} evaluations); use beta >= ~1e-9 m²/s"
-                )
+                    f"beta = {sc.beta!r} m²/s is {hint} (the search passed w = "
+                    f"{w_new[0]:.6g} rad/s after {used} evaluations)")
             w = np.concatenate([prev_w, w_new])
             r = np.concatenate([prev_r, _rinv(sc, w_new)])
             yield w, r
@@ -599,7 +607,9 @@ def critical_amplitude_small_omega(column: Column, omega: ArrayLike) -> ArrayLik
     Returns
     -------
     float or ndarray
-        A0 in m; ``inf`` at w = 0.
+        A0 in m; ``inf`` at w = 0. The expansion's value, also out of its range: it holds
+        for w² T << 1 and is zero at w = (5 / (2 T))^{1/2} and negative beyond (the
+        truncated series, not an amplitude; ``critical_amplitude`` is the full one).
 
     Notes
     -----

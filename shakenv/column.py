@@ -109,6 +109,14 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False, unit: s
     return x
 
 
+def check_bool(name: str, value) -> bool:
+    """Return ``bool(value)`` for True or False (numpy's too); raise naming ``name`` for
+    anything else ("yes", 1, None: a flag is never guessed from a truthy value)."""
+    if not isinstance(value, bool | np.bool_):
+        raise ParameterTypeError(f"{name} must be True or False, got {show(value)}")
+    return bool(value)
+
+
 def check_int(name: str, value, *, minimum: int = 0, maximum: int | None = None,
               what: str = "") -> int:
     """Return ``int(value)`` for an integer in [minimum, maximum]; raise naming ``name``.

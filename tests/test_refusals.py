@@ -19,9 +19,18 @@ from analysis import theory
 from analysis.critical import critical_froude
 from analysis.sweep import StoreLockedError, SweepSpec, run_sweep
 from analysis.sweep.store import store_lock
-from shakenv import BeadColumnEnv, Column, Drive, linear_inverse_response, simulate
+from shakenv import (
+    BeadColumnEnv,
+    Column,
+    Drive,
+    linear_inverse_response,
+    linear_response,
+    periodic_orbit,
+    simulate,
+)
 from shakenv.column import ParameterTypeError
 from shakenv.models.continuum import inverse_response as continuum_inverse_response
+from shakenv.models.timedomain.simulate import simulate_batch, stability_limits
 from shakenv_cli.main import main
 from tooling.report import theory_grid_table
 
@@ -381,3 +390,131 @@ def test_a_failing_job_leaves_no_bar_on_the_error_line(monkeypatch, capsys):
     assert err.splitlines()[-1] == "shakenv test: error: boom"
     assert not progress._open
     assert sys.stderr is not None
+
+
+# ------------------------------------------------------------- 11. a new user's audit
+# Found by a fresh-eyes audit of the public API (2026-12-22); each test failed before.
+PAPER = Column.paper()
+
+
+def test_the_up_and_down_sweep_drives_at_the_columns_own_gravity():
+    """Before: sweep_up_down built its drives with g = 9.81 whatever column.gravity, so
+    at g = 4.905 m/s² it drove twice the Froude number it was asked for. Oracle: the
+    periodic onset of this column (N = 2, 50 rad/s) is Gamma_c = 0.82 in its own g;
+    drives at 0.5 and 0.6 hold (they separated before: 1.0 and 1.2 in the column's g)."""
+    from analysis.folds import sweep_up_down
+
+    col = Column(n_beads=2, gravity=4.905)
+    onset = critical_froude(col, 50.0, criterion="force", model="periodic")
+    assert onset.converged and 0.7 < onset.gamma < 0.9
+    hs = sweep_up_down(col, 50.0, [0.5, 0.6])
+    assert not hs.separated_up.any() and not hs.separated_down.any()
+
+
+def test_model_options_are_checked_when_the_env_is_made():
+    """Before: harmonics=0 reached the periodic model only at the first trial, and every
+    trial then failed with a penalty instead of an error at gym.make."""
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"harmonics must be 'auto' or an integer in \[4, "):
+        gym.make("shakenv/BeadColumn-v0", model="periodic", model_options={"harmonics": 0})
+    with pytest.raises(ValueError, match=r"rtol must lie in \[1e-12, 1\), got 0"):
+        gym.make("shakenv/BeadColumn-v0", model="periodic", model_options={"rtol": 0})
+
+
+def test_the_critical_curve_checks_what_critical_froude_checks():
+    """Before: critical_curve took max_gamma=-1, search="foo", a misspelt keyword and a
+    2-d omegas without a word, reported a bad rtol as margin_tol, and called an onset
+    beyond max_gamma converged where critical_froude does not."""
+    from analysis.critical import critical_curve
+
+    kw = dict(model="periodic", criterion="force", progress=False)
+    for bad, match in [(dict(max_gamma=-1), "max_gamma must be"),
+                       (dict(search="foo"), "search must be one of"),
+                       (dict(check_discretisation="no"), "check_discretisation must be"),
+                       (dict(rtol=-1), r"rtol must lie in \[1e-12, 1\)"),
+                       (dict(rtol=math.nan), r"rtol must lie in \[1e-12, 1\)"),
+                       (dict(rtol=1e-20), r"rtol must lie in \[1e-12, 1\)")]:
+        with pytest.raises(ValueError, match=match):
+            critical_curve(PAPER, [120.0], **kw, **bad)
+    with pytest.raises(TypeError, match="unknown keyword argument.*maxgamma"):
+        critical_curve(PAPER, [120.0], maxgamma=0.1, **kw)
+    with pytest.raises(ValueError, match="omegas must be a 1-d sequence"):
+        critical_curve(PAPER, [[100.0, 120.0]], model="linear", progress=False)
+    # the paper's force onset at 120 rad/s is 0.3127: beyond max_gamma = 0.1 both say so
+    one = critical_froude(PAPER, 120.0, max_gamma=0.1, **{k: kw[k] for k in kw
+                                                          if k != "progress"})
+    curve = critical_curve(PAPER, [120.0], max_gamma=0.1, **kw)[0]
+    assert not one.converged and not curve.converged
+    assert "beyond max_gamma" in curve.message
+
+
+def test_a_given_bracket_without_a_sign_change_has_no_gamma():
+    """Before: gamma = max_gamma (20) for a bracket (0.1, 0.2) below the onset (0.315),
+    a number outside the bracket that read like an answer; the linear search's give-up
+    (nothing separates up to max_gamma) keeps max_gamma, a lower bound."""
+    res = critical_froude(PAPER, 120.0, bracket=(0.1, 0.2), model="timedomain",
+                          check_discretisation=False)
+    assert not res.converged and math.isnan(res.gamma) and "holds no sign change" in res.message
+    with pytest.raises(ValueError, match=r"got \(0\.5, 0\.1\)"):
+        critical_froude(PAPER, 120.0, bracket=(0.5, 0.1), model="timedomain")
+
+
+def test_a_start_state_with_beads_through_each_other_is_refused():
+    """Before: bead 1 placed 5 cm into the table (5 diameters) ran, with a warning, to a
+    margin that looked like a result."""
+    w = np.r_[0.0, -0.05 * np.ones(60)]
+    with pytest.raises(ValueError, match=r"state: bead 1 overlaps the table by 0\.05"):
+        simulate(PAPER, Drive.from_froude(0.3, 120.0), state=(w, np.zeros(61)))
+    # a state within a diameter runs (the static column itself: w = 0)
+    res = simulate(PAPER, Drive.from_froude(0.3, 120.0), state=(np.zeros(61), np.zeros(61)))
+    assert res.converged and not res.separated
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: theory.resonances(PAPER, 10**9), r"count must be an integer in \[1, 100000\]"),
+    (lambda: stability_limits("col"), "column must be a shakenv.Column, got str"),
+    (lambda: simulate_batch(PAPER, Drive.from_froude(0.3, 120.0)),
+     "drives must be a sequence of shakenv.Drive"),
+    (lambda: periodic_orbit(None, Drive.from_froude(0.3, 120.0)),
+     "column must be a shakenv.Column, got NoneType"),
+    (lambda: periodic_orbit(PAPER, Drive.from_froude(0.3, 120.0), stability="yes"),
+     "stability must be True or False, got 'yes'"),
+    (lambda: linear_response(PAPER, 120.0, full="yes"), "full must be True or False"),
+])
+def test_more_bad_arguments_name_the_parameter(call, match):
+    """Before: a 119 GiB allocation, raw AttributeError / TypeError from inside, and
+    truthy strings taken as True."""
+    with pytest.raises((ValueError, TypeError), match=match):
+        call()
+
+
+def test_env_flags_are_booleans():
+    import gymnasium as gym
+
+    with pytest.raises(ParameterTypeError, match="timing must be True or False"):
+        gym.make("shakenv/BeadColumn-v0", timing="yes")
+
+
+def test_a_sweep_of_a_model_that_cannot_answer_its_criterion_fails_at_once(tmp_path, capsys):
+    """Before: `shakenv sweep --model periodic` (geometric criterion by default) started a
+    dask cluster, exited 0 and left the reason only in the store's error rows."""
+    rc = main(["sweep", "--store", str(tmp_path / "s.db"), "--omega", "120", "--model",
+               "periodic"])
+    assert rc == 2
+    assert "answers the force criterion only" in capsys.readouterr().err
+    assert not (tmp_path / "s.db").exists()
+    with pytest.raises(ValueError, match="answers the force criterion only"):
+        SweepSpec(omega=[120.0], model="periodic")
+    assert SweepSpec(omega=[120.0], model="periodic", criterion=["force"]).model == "periodic"
+
+
+def test_the_critical_command_offers_every_model(capsys):
+    """Before: `shakenv critical --model` offered nonlinear, linear, continuum and auto
+    only; the periodic model answers the force criterion from the command line now."""
+    rc = main(["critical", "--model", "periodic", "--criterion", "force", "--omega", "120"])
+    row = capsys.readouterr().out.splitlines()[-1].split("|")
+    assert rc == 0 and row[4].strip() == "periodic" and row[6].strip() == "yes"
+    # the command's rtol is 1e-3; the oracle the same model at rtol 1e-8 (0.3127344)
+    ref = critical_froude(PAPER, 120.0, criterion="force", model="periodic", rtol=1e-8)
+    assert float(row[2]) == pytest.approx(ref.gamma, rel=1e-3)

@@ -21,7 +21,7 @@ from analysis.critical import SEARCHES, check_sim_options
 from analysis.sweep.store import check_store
 from shakenv import Column
 from shakenv.column import MAX_BEADS, check_finite, check_int, show
-from shakenv.models import model_names
+from shakenv.models import get_model, model_names
 
 AXES = ("omega", "beta", "n_beads", "kappa", "length", "criterion")
 CRITERIA = ("geometric", "force")
@@ -211,6 +211,13 @@ class SweepSpec:
         if self.model not in model_names():
             raise ValueError(f"sweep spec: model must be one of {model_names()}, "
                              f"got {self.model!r}")
+        answers = get_model(self.model).criteria
+        wrong = [c for c in self.criterion if c not in answers]
+        if wrong:  # known before any point runs: every such point would fail
+            raise ValueError(f"sweep spec: the {self.model!r} model answers the "
+                             f"{' and '.join(answers)} criterion only, not "
+                             f"{', '.join(map(repr, wrong))}; choose another model or "
+                             "criterion")
         if self.search not in SEARCHES:
             raise ValueError(f"sweep spec: search must be one of {SEARCHES}, "
                              f"got {self.search!r}")

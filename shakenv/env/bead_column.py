@@ -25,7 +25,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
+from shakenv.column import (
+    Column,
+    ParameterTypeError,
+    check_bool,
+    check_int,
+    check_positive,
+    show,
+)
 from shakenv.drive import Drive
 from shakenv.env.distribution import ColumnDistribution, _pair
 from shakenv.models import ALIASES, Answer, Model, get_model, model_names
@@ -284,8 +291,9 @@ class BeadColumnEnv(gym.Env):
       `OMEGA_LIMITS` = [1e-3, 1e6] rad/s.
     * `trial_cost`: c >= 0 (default 0.01).
     * `sim_options`: "criterion" ("force", default, or "geometric": then only the
-      time-domain model answers it) and options of `shakenv.simulate` (periods, method, dt,
-      start, transient, max_bead_steps, margin_tol) for wherever the time domain answers.
+      time-domain model answers it) and options of the function `shakenv.simulate`
+      (periods, method, dt, start, transient, max_bead_steps, margin_tol) for wherever the
+      time domain answers.
     * `timing`: add the model's wall time as `info["wall_time"]` (default False: infos are
       then reproducible, as Gymnasium's `check_env` requires).
     * `auto_band`: deprecated and ignored ("auto" is now `shakenv.models.AutoModel`, the
@@ -354,7 +362,7 @@ class BeadColumnEnv(gym.Env):
                              "model='timedomain'")
         #: the model's name (``answer_model`` is the instance)
         self.model = self.answer_model.name
-        self.timing = bool(timing)
+        self.timing = check_bool("timing", timing)
 
         self._log_gamma = (math.log(self.gamma_range[0]), math.log(self.gamma_range[1]))
         self._log_omega = (math.log(self.omega_range[0]), math.log(self.omega_range[1]))
@@ -374,7 +382,8 @@ class BeadColumnEnv(gym.Env):
     @staticmethod
     def _check_sim_options(sim_options: dict | None) -> dict:
         """The defaults updated with ``sim_options``, every value checked now (names,
-        types, ranges: ``shakenv.simulate.check_options``), not at the first step."""
+        types, ranges: ``shakenv.models.timedomain.simulate.check_options``), not at the
+        first step."""
         opts = dict(DEFAULT_SIM_OPTIONS)
         opts.update(check_options(sim_options, where="sim_options",
                                   allowed=tuple(sorted(_SIM_OPTION_KEYS))))

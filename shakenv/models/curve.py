@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shakenv.column import Column, check_int, check_positive
+from shakenv.column import Column, check_bool, check_int, check_positive
 from shakenv.drive import Drive
 from shakenv.models.base import Answer, Model, check_criterion
 from shakenv.models.linear import eigenfrequencies, linear_response
@@ -145,8 +145,7 @@ class CurveModel(Model):
         if not rt < 0.1:
             raise ValueError(f"node_rtol must be in (0, 0.1), got {rt!r}")
         check_positive("min_omega_ratio", options["min_omega_ratio"], allow_zero=True)
-        if not isinstance(options["stability"], bool):
-            raise ValueError(f"stability must be True or False, got {options['stability']!r}")
+        check_bool("stability", options["stability"])
         check_int("max_columns", options["max_columns"], minimum=1, maximum=10**6)
         if options["node_budget"] is not None:
             check_positive("node_budget", options["node_budget"])

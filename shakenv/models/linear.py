@@ -17,11 +17,15 @@ import math
 import numpy as np
 from scipy.linalg import LinAlgError, eigh_tridiagonal, solve_banded
 
-from shakenv.column import Column, ParameterTypeError, real_array, show
+from shakenv.column import Column, ParameterTypeError, check_bool, real_array, show
 from shakenv.models.closed_form import ClosedFormModel
 
-#: Most frequencies one call answers (the full response is (count, N + 1) complex values).
-MAX_FREQUENCIES = 10_000_000
+#: Most frequencies one call answers: one tridiagonal solve each, ~60 us at N = 60, so
+#: ~1 min at the cap on this project's 2-core machine (10^7 took ~10 min and, before
+#: only W_N was kept, allocated the full (count, N + 1) response).
+MAX_FREQUENCIES = 1_000_000
+#: Most complex values of a ``full=True`` response (count x (N + 1)): 0.8 GB.
+MAX_RESPONSE_VALUES = 50_000_000
 
 __all__ = ["linear_response", "linear_inverse_response", "check_omega", "eigenfrequencies",
            "modal_decay_rates", "slowest_decay_rate"]
@@ -67,12 +71,18 @@ def linear_response(column: Column, omega, full: bool = False):
         The displacement of bead k is Re(A0 W_k e^{i w t}). Exactly at an undamped
         eigenfrequency the system is singular and W_k = inf (R^{-1} = 0).
     """
+    full = check_bool("full", full)
     om = check_omega(omega)
     flat = np.atleast_1d(om).ravel()
     n = column.n_beads
+    if full and flat.size * (n + 1) > MAX_RESPONSE_VALUES:
+        raise ValueError(f"full=True for {flat.size} frequencies x {n + 1} beads is "
+                         f"{flat.size * (n + 1):.3g} values, over MAX_RESPONSE_VALUES = "
+                         f"{MAX_RESPONSE_VALUES:.3g}; ask for fewer frequencies at once")
     s = column.linear_stiffnesses
     d = column.linear_dampings
-    out = np.empty((flat.size, n + 1), dtype=np.complex128)
+    # the whole response only where it is asked for: W_N alone otherwise
+    out = np.empty((flat.size, n + 1 if full else 1), dtype=np.complex128)
     ab = np.zeros((3, n), dtype=np.complex128)
     rhs = np.zeros(n, dtype=np.complex128)
     log_s, log_d = math.log(float(np.max(s))), (math.log(float(np.max(d))) if d[0] > 0
@@ -89,15 +99,19 @@ def linear_response(column: Column, omega, full: bool = False):
         ab[2, :-1] = -k[1:]  # subdiagonal: -K_{j}
         rhs[:] = 0.0
         rhs[0] = k[0]
-        out[i, 0] = 1.0
         try:
             # a 1 x 1 system (N = 1) is divided through without LAPACK's singularity
             # check: 0 / 0 there, silenced and mapped like LAPACK's LinAlgError
             with np.errstate(divide="ignore", invalid="ignore"):
                 sol = solve_banded((1, 1), ab, rhs, check_finite=False)
-            out[i, 1:] = sol if np.all(np.isfinite(sol)) else complex(np.inf, 0.0)
+            ok = bool(np.all(np.isfinite(sol)))
         except LinAlgError:  # exactly at an undamped eigenfrequency: unbounded response
-            out[i, 1:] = complex(np.inf, 0.0)
+            ok = False
+        if full:
+            out[i, 0] = 1.0
+            out[i, 1:] = sol if ok else complex(np.inf, 0.0)
+        else:
+            out[i, 0] = sol[-1] if ok else complex(np.inf, 0.0)
     if full:
         return out.reshape(om.shape + (n + 1,))
     res = out[:, -1].reshape(om.shape)

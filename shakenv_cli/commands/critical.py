@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from shakenv.models import model_names
 from shakenv_cli.common import (
     MAX_CRITICAL_OMEGAS,
     add_column_options,
@@ -22,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="drive frequencies in rad/s (default 120)")
     p.add_argument("--rtol", type=float, default=1e-3, help="relative tolerance (default 1e-3)")
     p.add_argument("--criterion", choices=["geometric", "force"], default="geometric")
-    p.add_argument("--model", choices=["nonlinear", "linear", "continuum", "auto"],
-                   default="nonlinear")
+    p.add_argument("--model", choices=model_names(), default="nonlinear",
+                   help="the model (shakenv.models.MODELS; nonlinear = timedomain, the "
+                   "default; periodic answers the force criterion only)")
     p.add_argument("--search", choices=["brent", "bisect"], default="brent")
 
     def run(args: argparse.Namespace) -> int:

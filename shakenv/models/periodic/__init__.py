@@ -1,7 +1,8 @@
 """The periodic-orbit model as a ``Model``: force-criterion answers without time stepping.
 
-See ``shakenv.periodic`` for the method. The model answers the force criterion only: the
-geometric criterion (the top overlap opens) is not a property of the unclamped orbit.
+See ``shakenv.models.periodic.orbit`` for the method. The model answers the force
+criterion only: the geometric criterion (the top overlap opens) is not a property of the
+unclamped orbit.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from concurrent.futures import as_completed
 
 import numpy as np
 
-from shakenv.column import Column, check_positive
+from shakenv.column import Column, check_bool
 from shakenv.drive import Drive
 from shakenv.models.base import Answer, Model, Threshold, check_criterion, fork_pool
 from shakenv.models.linear import linear_response
@@ -21,6 +22,8 @@ from shakenv.models.periodic.orbit import (
     HOLD_TOLERANCE,
     MAX_HARMONICS,
     MAX_WORKSPACE,
+    check_harmonics,
+    check_rtol,
     default_harmonics,
     elimination_flops,
     lowest_frequency,
@@ -110,10 +113,12 @@ class PeriodicModel(Model):
     ONSET_ELIMINATIONS = 15
 
     def check_options(self, options):
-        check_positive("rtol", options["rtol"])
+        # checked here, not at the first drive (an env built with a bad option would
+        # otherwise fail every trial)
+        check_rtol(options["rtol"])
+        check_harmonics(options["harmonics"])
         for key in ("stability", "certify"):
-            if not isinstance(options[key], bool):
-                raise ValueError(f"{key} must be True or False, got {options[key]!r}")
+            check_bool(key, options[key])
         return options
 
     def supports(self, column: Column, omega: float, criterion: str) -> str | None:

@@ -1,6 +1,6 @@
 """Numba kernels of the periodic-orbit model: plain arrays and scalars in, arrays out.
 
-The public, validating layer is ``shakenv.periodic``; nothing here checks its input.
+The public, validating layer is ``shakenv.models.periodic.orbit``; nothing here checks its input.
 
 Discretisation (trigonometric collocation)
 ------------------------------------------
@@ -33,7 +33,7 @@ p_j = X_j p_{j-1} + y_j), O(N M³) flops, exact. The right-hand sides (the Newto
 and the sensitivity to the amplitude, for the bordered onset solve) ride along in the
 same sweep. The LU factors of the pivot blocks B_j are kept (N M² floats, what the X_j
 took before), so that the same Jacobian solves further right-hand sides in O(N M²)
-(``forward_solve`` + ``back_substitute``): the chord steps of ``shakenv.periodic``'s
+(``forward_solve`` + ``back_substitute``): the chord steps of ``shakenv.models.periodic.orbit``'s
 Newton iterations.
 """
 
@@ -656,7 +656,7 @@ def spectral_tail(f):
     """Spectral tail of samples f (M = 2H + 1): (estimate, rho, |c_H| envelope).
 
     The non-increasing envelope of |c_h| (h = 1..H) is fitted on its top third by a
-    geometric decay C rho^h (least squares on log|c_h|). See ``shakenv.periodic._tail``
+    geometric decay C rho^h (least squares on log|c_h|). See ``shakenv.models.periodic.orbit._tail``
     for how the estimate 4 |c_H| rho / (1 - rho) (or 4 |c_H| H if rho >= 0.9) follows.
     """
     c = trig_coefficients(f)

@@ -29,7 +29,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from shakenv.column import Column, check_positive
+from shakenv.column import Column, ParameterTypeError, check_bool, check_positive
 from shakenv.drive import Drive
 from shakenv.models.linear import eigenfrequencies, linear_response, modal_decay_rates
 from shakenv.models.periodic import kernels as PK
@@ -554,6 +554,11 @@ class PeriodicOrbit:
     t, w, v, forces : ndarray or None
         With ``samples=True``: times (M,) s; displacements and velocities (M, N+1) of the
         table and beads (m, m/s); unclamped contact forces per unit mass (M, N), m/s².
+
+    Properties: ``found`` (an orbit with every contact closed was found; False: margins
+    NaN), ``separated`` (the force criterion fired: no orbit, or a negative top force
+    minimum), ``gamma`` (the drive's Froude number A0 w0² / g) and ``inverse_response``
+    (1 / |A_N / A0|).
     """
 
     column: Column
@@ -835,7 +840,8 @@ def _check_workspace(n: int, m: int) -> None:
             "(shakenv.simulate) for this scene")
 
 
-def _check_harmonics(harmonics) -> int | str:
+def check_harmonics(harmonics) -> int | str:
+    """harmonics as "auto" or an int in [MIN_HARMONICS, MAX_HARMONICS], else ValueError."""
     ok = harmonics == "auto" if isinstance(harmonics, str) else (
         not isinstance(harmonics, bool) and isinstance(harmonics, int | np.integer)
         and MIN_HARMONICS <= harmonics <= MAX_HARMONICS)
@@ -845,8 +851,12 @@ def _check_harmonics(harmonics) -> int | str:
     return harmonics if isinstance(harmonics, str) else int(harmonics)
 
 
-def _check_rtol(rtol) -> float:
-    rtol = check_positive("rtol", rtol)
+def check_rtol(rtol) -> float:
+    """rtol as a float in [1e-12, 1), else ValueError naming the range."""
+    try:
+        rtol = check_positive("rtol", rtol)
+    except ValueError as err:
+        raise ValueError(f"rtol must lie in [1e-12, 1), got {rtol!r}") from err
     if not 1e-12 <= rtol < 1.0:
         raise ValueError(f"rtol must lie in [1e-12, 1), got {rtol!r}")
     return rtol
@@ -966,14 +976,18 @@ def periodic_orbit(column: Column, drive: Drive, *, rtol: float = 1e-6,
     """
     wall0 = time.perf_counter()
     if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     if not isinstance(drive, Drive):
-        raise ValueError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
+        raise ParameterTypeError(f"drive must be a shakenv.Drive, got "
+                                 f"{type(drive).__name__}")
     if not drive.amplitude > 0:
         raise ValueError(f"drive.amplitude must be > 0 m for a periodic orbit, got "
                          f"{drive.amplitude!r} (at A0 = 0 the orbit is the static column)")
-    rtol = _check_rtol(rtol)
-    harmonics = _check_harmonics(harmonics)
+    rtol = check_rtol(rtol)
+    harmonics = check_harmonics(harmonics)
+    stability = check_bool("stability", stability)
+    samples = check_bool("samples", samples)
     _check_frequency(column, drive.omega, harmonics)
     sol, meas, msg = _solve_adaptive(column, drive.omega, drive.amplitude, rtol, harmonics)
     return _make_orbit(column, drive, sol, meas, msg, rtol, stability, wall0, samples)
@@ -1547,13 +1561,42 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
     broad spectra of low drive frequencies on weakly damped columns can cost a minute
     (H ~ 100-200, hundreds of eliminations where the top force minimum has kinks), and a
     caller with a cheaper alternative (the curve model's fallback) may rather not wait.
+
+    Parameters
+    ----------
+    column : Column
+    omega : float
+        Drive angular frequency w0 in rad/s, > 0 and, with harmonics="auto", at least
+        ``lowest_supported_omega(column)`` (below it: a ValueError naming the time-domain
+        model).
+    rtol : float
+        Relative tolerance of Gamma_c, in [1e-12, 1): the truncation error estimate must
+        meet it (``error_bound``).
+    harmonics : int or "auto"
+        H (M = 2 H + 1 samples per period), an integer in [MIN_HARMONICS, MAX_HARMONICS],
+        fixed; or "auto": raised level by level until the estimate meets rtol.
+    stability : bool
+        Compute the onset orbit's Floquet multipliers; an unstable onset orbit is not
+        ``converged``.
+    guess : OnsetOrbit or None
+        The onset at a nearby frequency (continuation in w0), or None (the linear start).
+    budget_flops : float or None
+        Cap on the eliminations' flops (> 0), or None.
+
+    Returns
+    -------
+    OnsetOrbit
+        ``gamma`` NaN and ``converged`` False where no onset was found (``message`` says
+        why); never an exception for a scene within the checked ranges.
     """
     wall0 = time.perf_counter()
     if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     omega = check_positive("omega", omega, unit="rad/s")
-    rtol = _check_rtol(rtol)
-    harmonics = _check_harmonics(harmonics)
+    rtol = check_rtol(rtol)
+    harmonics = check_harmonics(harmonics)
+    stability = check_bool("stability", stability)
     _check_frequency(column, omega, harmonics)
     if guess is not None and not isinstance(guess, OnsetOrbit):
         raise ValueError(f"guess must be an OnsetOrbit or None, got {type(guess).__name__}")
@@ -1851,10 +1894,11 @@ def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | N
         raise ValueError("give exactly one of omega= (continue in the amplitude) and "
                          "gamma= (continue in the frequency)")
     if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     start = check_positive("start", start)
     stop = check_positive("stop", stop)
-    harmonics = _check_harmonics(harmonics)
+    harmonics = check_harmonics(harmonics)
     if harmonics == "auto":
         raise ValueError("orbit_branch needs a fixed number of harmonics, got 'auto'")
     m = 2 * harmonics + 1

@@ -1,6 +1,6 @@
 """Time-domain simulation of the shaken bead column: validation, planning, result.
 
-The physics lives in ``shakenv.kernels``; this module validates input, chooses the
+The physics lives in ``shakenv.models.timedomain.kernels``; this module validates input, chooses the
 integrator and time step, prepares the initial state, calls the kernel and wraps its
 diagnostics in a frozen ``SimResult``.
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
@@ -42,8 +43,8 @@ MAX_STEPS_PER_PERIOD = 10**9
 MAX_JUDGED_PERIODS = 10_000
 # Transients (docs/physics.md §5). The run integrates at least MIN_TRANSIENT_PERIODS (and at
 # least one judged window) before judging, then goes on period by period until the judged
-# margin has converged (``shakenv.kernels.window_error``), for up to MAX_TRANSIENT_EFOLDS
-# e-folds of the slowest linear transient (residual e^-20 ~ 2e-9) or
+# margin has converged (``shakenv.models.timedomain.kernels.window_error``), for up to
+# MAX_TRANSIENT_EFOLDS e-folds of the slowest linear transient (residual e^-20 ~ 2e-9) or
 # NONLINEAR_TRANSIENT_PERIODS, whichever is longer, never beyond MAX_TRANSIENT_PERIODS
 # periods or max_bead_steps.
 MIN_TRANSIENT_PERIODS = 2
@@ -138,12 +139,13 @@ class SimResult:
         periods before it; with q = exp(-decay_rate periods T) the decay per window, the
         transient still in it is |m_0 - m_k| q^k / (1 - q^k) for each earlier window k
         (up to one e-fold back), never less than the drift |m_0 - m_1| (see
-        ``shakenv.kernels.window_error``). At beta = 0 (q = 1) any drift makes it inf.
+        ``shakenv.models.timedomain.kernels.window_error``). At beta = 0 (q = 1) any drift
+        makes it inf.
     margin_tol : float
         The tolerance ``converged`` was judged against.
     decay_rate : float
         The slowest decay rate of the damped linearised column, 1/s
-        (``shakenv.linear.slowest_decay_rate``; 0 at beta = 0).
+        (``shakenv.models.linear.slowest_decay_rate``; 0 at beta = 0).
     final_state : (ndarray, ndarray)
         (w, v) of the table and beads (N + 1 each, m and m/s) when the run ended, after
         ``n_steps`` steps of ``dt`` (a whole number of drive periods): pass it as
@@ -255,6 +257,9 @@ def stability_limits(column: Column) -> dict[str, float]:
     ``verlet`` needs dt below both, ``imex`` only below the elastic one. Large amplitudes
     stiffen the contacts (s ~ xi^{1/2}); the run monitors the actual ratios.
     """
+    if not isinstance(column, Column):
+        raise ParameterTypeError(f"column must be a shakenv.Column, got "
+                                 f"{type(column).__name__}")
     om_max, lam_max, _, _ = _column_limits(column)
     return {"elastic": 2.0 / om_max, "damping": 1.0 / lam_max if lam_max > 0 else math.inf}
 
@@ -344,10 +349,13 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
         raise ValueError(
             f"this scene needs at least {floor_steps:.3g} steps x {column.n_beads} beads = "
             f"{float(floor_steps) * column.n_beads:.3g} bead-steps, over the budget "
-            f"max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps to run it")
+            f"max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps (a simulate option; "
+            "sim_options={\"max_bead_steps\": ...} of critical_froude and the env) to run "
+            "it")
     om_max, lam_max, rate, om1 = _column_limits(column)
     dt_el = 2.0 / om_max
-    dt_damp = 1.0 / lam_max if lam_max > 0 else math.inf  # see shakenv.kernels, verlet
+    # see shakenv.models.timedomain.kernels, verlet
+    dt_damp = 1.0 / lam_max if lam_max > 0 else math.inf
     period = drive.period
     amp = drive.amplitude
     n = column.n_beads
@@ -374,6 +382,7 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
         start_used, w0, v0, strain = _orbit_start(column, drive)
     if state is not None:
         w0, v0 = _check_state(state, n)
+        _check_overlaps(column, w0)
         start_used = "state"
         strain = float(np.max(np.abs(w0[:-1] - w0[1:]) / column.static_compressions))
     # Contacts stiffen like (1 + strain)^{1/2}; hard landings at large Gamma more so.
@@ -447,7 +456,9 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
             f"this scene needs at least {min_steps:.3g} steps x {n} beads = {cost:.3g} "
             f"bead-steps (dt = {dt_used:.3g} s, method {method}, "
             f"{tr_min} transient + {periods} judged periods of {period:.3g} s), over the "
-            f"budget max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps to run it")
+            f"budget max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps (a simulate "
+            "option; sim_options={\"max_bead_steps\": ...} of critical_froude and the env) "
+            "to run it")
     fit = math.floor(max_bead_steps / (n * steps_per_period)) - periods
     if tr_max > fit:
         capped = (f"the budget max_bead_steps = {max_bead_steps:.3g} allows {fit} transient "
@@ -510,6 +521,19 @@ def _check_state(state, n: int) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v))):
         raise ValueError("state must be finite")
     return w, v
+
+
+def _check_overlaps(column: Column, w: np.ndarray) -> None:
+    """Refuse a start state in which two neighbours (or bead 1 and the table) overlap by a
+    bead diameter or more: the beads would already have passed each other, which no
+    contact law describes (Xi_k + w_k - w_{k+1}, k = 0 the table)."""
+    overlap = column.static_compressions + w[:-1] - w[1:]
+    k = int(np.argmax(overlap))
+    if overlap[k] >= 2.0 * column.radius:
+        below = "the table" if k == 0 else f"bead {k}"
+        raise ValueError(f"state: bead {k + 1} overlaps {below} by {overlap[k]:.4g} m, at "
+                         f"least a bead diameter (2 r = {2.0 * column.radius:.4g} m): the "
+                         "beads would have passed each other")
 
 
 def _orbit_start(column: Column, drive: Drive):
@@ -740,9 +764,9 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
         Drive periods judged (separation, margin) and projected (response) after the
         transient; default 4.
     method : {"auto", "verlet", "imex"}
-        Integrator (see ``shakenv.kernels``). "auto" takes explicit Verlet where the
-        damping limit does not bind (beta = 0 or weak damping) and the implicit-damping
-        "imex" scheme otherwise; ``SimResult.method`` says which ran.
+        Integrator (see ``shakenv.models.timedomain.kernels``). "auto" takes explicit
+        Verlet where the damping limit does not bind (beta = 0 or weak damping) and the
+        implicit-damping "imex" scheme otherwise; ``SimResult.method`` says which ran.
     dt : float, optional
         Time step in s. Default: ``STABILITY_SAFETY`` of the stability limit, reduced for
         stiffening at large amplitude, at least ``MIN_STEPS_PER_PERIOD`` per period, and
@@ -773,7 +797,7 @@ def simulate(column: Column, drive: Drive, *, periods: int = 4, method: str = "a
         period by period until the judged margin has converged to ``margin_tol`` (see
         ``SimResult.margin_error``), at most ``MAX_TRANSIENT_EFOLDS`` e-folds of the
         slowest decay rate of the damped linearised column (exact, over- and underdamped
-        modes: ``shakenv.linear.slowest_decay_rate``), at most ``MAX_TRANSIENT_PERIODS``
+        modes: ``shakenv.models.linear.slowest_decay_rate``), at most ``MAX_TRANSIENT_PERIODS``
         periods and within ``max_bead_steps``. It also stops once the column is far above
         onset (margin < -1), where only the verdict is meaningful. At beta = 0 nothing
         decays: the shortest run, reported not converged.
@@ -822,7 +846,13 @@ def simulate_batch(columns, drives, **options) -> list[SimResult]:
     list of SimResult, in the order of ``drives``; each is what ``simulate`` returns for
     the same arguments (the same kernel runs).
     """
+    if isinstance(drives, Drive) or not isinstance(drives, Iterable):
+        raise ParameterTypeError(f"drives must be a sequence of shakenv.Drive (a list of one "
+                                 f"for a single drive), got {type(drives).__name__}")
     drives = list(drives)
+    bad = [type(d).__name__ for d in drives if not isinstance(d, Drive)]
+    if bad:
+        raise ParameterTypeError(f"drives must hold shakenv.Drive objects only, got {bad[0]}")
     if isinstance(columns, Column):
         columns = [columns] * len(drives)
     columns = list(columns)
