@@ -716,8 +716,36 @@ def test_linear_response_solves_its_equations(n_beads, beta):
         upper = np.append(wk[2:], 0.0)  # W_{j+1}, irrelevant at j = N (K_N = 0)
         rhs = kk[j - 1] * (wk[j - 1] - wk[j]) - kk[j] * (wk[j] - upper)
         size = np.abs(kk[j - 1] * wk[j - 1]).max() + np.abs(lhs).max()
-        # banded LU with pivoting: backward-stable, residual ~ N eps of the terms
+        # tridiagonal LU with partial pivoting (LAPACK zgtsv): backward-stable, residual
+        # ~ N eps of the terms
         assert np.max(np.abs(lhs - rhs)) <= 1e-12 * n_beads * size
+
+
+def test_linear_response_of_many_frequencies_solves_each_alone():
+    """An array of frequencies is solved in chunks of rows built at once (2500 here,
+    beyond one chunk): each frequency's answer is the same float for float as a call with
+    that frequency alone (the rows are built element by element the same way), and every
+    row solves section 4's equations (as above)."""
+    from shakenv.models.linear import _CHUNK
+
+    col = Column.paper(30).replace(beta=50.0)
+    rng = np.random.default_rng(5)
+    om = np.concatenate([[0.0], rng.uniform(0.0, 3000.0, 2499)])
+    assert om.size > _CHUNK
+    many = linear_response(col, om, full=True)
+    for i in range(0, om.size, 97):
+        assert np.array_equal(many[i], linear_response(col, float(om[i]), full=True))
+    assert np.array_equal(many[:, -1], linear_response(col, om))
+    rc = ref.RefColumn.of(col)
+    s = 1.5 * rc.c * np.sqrt(rc.xi_static)
+    dmp = rc.d * np.sqrt(rc.xi_static)
+    j = np.arange(1, col.n_beads + 1)
+    for w, wk in zip(om, many, strict=True):
+        kk = np.append(s + 1j * w * dmp, 0.0)
+        lhs = -w * w * wk[j]
+        rhs = kk[j - 1] * (wk[j - 1] - wk[j]) - kk[j] * (wk[j] - np.append(wk[2:], 0.0))
+        size = np.abs(kk[j - 1] * wk[j - 1]).max() + np.abs(lhs).max()
+        assert np.max(np.abs(lhs - rhs)) <= 1e-12 * col.n_beads * size
 
 
 def _elastic_stiffness_sum(col: Column):

@@ -58,14 +58,22 @@ def hertz_deviation(strain: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(out), out, np.inf)
 
 
-def _log_slope(column: Column, omega: float) -> float:
-    h = 1e-4
+#: relative step of the response slope's central difference
+_SLOPE_STEP = 1e-4
+
+
+def _response_and_slope(column: Column, omega: float) -> tuple[np.ndarray, float]:
+    """(W_0..W_N at omega, |d ln Gamma_lin / d ln w| there by a central difference), from
+    one ``linear_response`` call at the three frequencies (each is solved on its own: the
+    values are those of three calls)."""
+    h = _SLOPE_STEP
     with np.errstate(all="ignore"):
-        hi = linear_threshold(column, omega * (1 + h))
-        lo = linear_threshold(column, omega * (1 - h))
+        full = linear_response(column, np.array([omega, omega * (1 + h), omega * (1 - h)]),
+                               full=True)
+        hi, lo = 1.0 / np.abs(full[1:, -1])
     if not (hi > 0 and lo > 0 and math.isfinite(hi) and math.isfinite(lo)):
-        return math.inf
-    return abs(math.log(hi / lo)) / (2 * h)
+        return full[0], math.inf
+    return full[0], abs(math.log(hi / lo)) / (2 * h)
 
 
 def model_error_bounds(column: Column, omega: float, criterion: str = "geometric"
@@ -74,17 +82,17 @@ def model_error_bounds(column: Column, omega: float, criterion: str = "geometric
     onset (see the module docstring), with the quantities they come from; inf (no bound)
     where the linear threshold is 0 (an undamped resonance) or not finite."""
     omega = float(check_omega(omega, allow_zero=False))
-    g_lin = linear_threshold(column, omega)
+    full, slope = _response_and_slope(column, omega)
+    with np.errstate(divide="ignore", over="ignore"):
+        g_lin = float(1.0 / np.abs(full[-1]))  # linear_threshold
     unknown = {"linear": math.inf, "continuum": math.inf, "max_strain": math.inf,
                "hertz_deviation": math.inf, "log_slope": math.inf}
     if not (math.isfinite(g_lin) and g_lin > 0.0):
         return unknown
     with np.errstate(all="ignore"):
         amp = g_lin * (column.gravity / omega / omega)
-        full = linear_response(column, omega, full=True)
         strain = amp * np.abs(full[:-1] - full[1:]) / column.static_compressions
         delta = float(np.max(hertz_deviation(strain)))
-        slope = _log_slope(column, omega)
         lin = delta * (1.0 + 0.5 * slope)
         if criterion == "geometric":
             # the top overlap must open, not only unload: the contact's strain swing goes
@@ -110,11 +118,10 @@ def linear_margin_bound(column: Column, amplitude: float, omega: float,
     """
     if criterion != "force":
         return math.inf
-    with np.errstate(all="ignore"):
-        full = linear_response(column, omega, full=True)
+    full, slope = _response_and_slope(column, omega)
     if not np.all(np.isfinite(full)):
         return math.inf
     strain = amplitude * np.abs(full[:-1] - full[1:]) / column.static_compressions
     delta = float(np.max(hertz_deviation(strain)))
     swing = amplitude * omega**2 / column.gravity * abs(full[-1])
-    return delta * swing * (1.0 + 0.5 * _log_slope(column, omega))
+    return delta * swing * (1.0 + 0.5 * slope)

@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import LinAlgError, eigh_tridiagonal, solve_banded
+from scipy.linalg import eigh_tridiagonal
+from scipy.linalg.lapack import zgtsv as _zgtsv
 
 from shakenv.column import Column, ParameterTypeError, check_bool, real_array, show
 from shakenv.models.closed_form import ClosedFormModel
@@ -26,6 +27,8 @@ from shakenv.models.closed_form import ClosedFormModel
 MAX_FREQUENCIES = 1_000_000
 #: Most complex values of a ``full=True`` response (count x (N + 1)): 0.8 GB.
 MAX_RESPONSE_VALUES = 50_000_000
+#: Frequencies whose rows are built at once (N x _CHUNK complex values per diagonal).
+_CHUNK = 1024
 
 __all__ = ["linear_response", "linear_inverse_response", "check_omega", "eigenfrequencies",
            "modal_decay_rates", "slowest_decay_rate"]
@@ -83,35 +86,38 @@ def linear_response(column: Column, omega, full: bool = False):
     d = column.linear_dampings
     # the whole response only where it is asked for: W_N alone otherwise
     out = np.empty((flat.size, n + 1 if full else 1), dtype=np.complex128)
-    ab = np.zeros((3, n), dtype=np.complex128)
-    rhs = np.zeros(n, dtype=np.complex128)
+    if full:
+        out[:, 0] = 1.0
     log_s, log_d = math.log(float(np.max(s))), (math.log(float(np.max(d))) if d[0] > 0
                                                     else -math.inf)
-    for i, w in enumerate(flat):
+    rhs = np.zeros(n, dtype=np.complex128)
+    for lo in range(0, flat.size, _CHUNK):
+        w = flat[lo:lo + _CHUNK]
         # the rows divided by sigma = max(s, w d, w²) (taken in logs), so that neither w d
         # (huge beta) nor w² (huge w) overflows: the solution is the same
-        lw = math.log(w) if w > 0 else -math.inf
-        log_sig = max(log_s, lw + log_d, 2.0 * lw)
-        k = s * math.exp(-log_sig) + 1j * d * math.exp(lw - log_sig)  # K_0..K_{N-1} / sigma
-        k_hi = np.append(k[1:], 0.0)  # K_j for row j = 1..N
-        ab[1] = k + k_hi - math.exp(2.0 * lw - log_sig)  # diagonal: K_{j-1} + K_j - w²
-        ab[0, 1:] = -k[1:]  # superdiagonal: -K_j
-        ab[2, :-1] = -k[1:]  # subdiagonal: -K_{j}
-        rhs[:] = 0.0
-        rhs[0] = k[0]
-        try:
-            # a 1 x 1 system (N = 1) is divided through without LAPACK's singularity
-            # check: 0 / 0 there, silenced and mapped like LAPACK's LinAlgError
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sol = solve_banded((1, 1), ab, rhs, check_finite=False)
-            ok = bool(np.all(np.isfinite(sol)))
-        except LinAlgError:  # exactly at an undamped eigenfrequency: unbounded response
-            ok = False
-        if full:
-            out[i, 0] = 1.0
-            out[i, 1:] = sol if ok else complex(np.inf, 0.0)
-        else:
-            out[i, 0] = sol[-1] if ok else complex(np.inf, 0.0)
+        with np.errstate(divide="ignore"):
+            lw = np.log(w)  # -inf at w = 0
+        log_sig = np.maximum(np.maximum(log_s, lw + log_d), 2.0 * lw)
+        k = (s[None, :] * np.exp(-log_sig)[:, None]
+             + 1j * (d[None, :] * np.exp(lw - log_sig)[:, None]))  # K_0..K_{N-1} / sigma
+        diag = k.copy()  # K_{j-1} + K_j - w² for row j = 1..N (K_N = 0)
+        diag[:, :-1] += k[:, 1:]
+        diag -= np.exp(2.0 * lw - log_sig)[:, None]
+        off = -k[:, 1:]  # the sub- and superdiagonal: -K_j
+        for c in range(w.size):
+            rhs[0] = k[c, 0]
+            # LAPACK's tridiagonal solve with partial pivoting (info > 0: an exactly zero
+            # pivot, at an undamped eigenfrequency: the response is unbounded)
+            if n > 1:
+                _, _, _, sol, info = _zgtsv(off[c], diag[c], off[c], rhs)
+            else:  # one bead: LAPACK's wrapper takes no empty off-diagonals
+                info = 0 if diag[c, 0] != 0 else 1
+                sol = rhs / diag[c] if info == 0 else rhs
+            ok = info == 0 and bool(np.all(np.isfinite(sol)))
+            if full:
+                out[lo + c, 1:] = sol if ok else complex(np.inf, 0.0)
+            else:
+                out[lo + c, 0] = sol[-1] if ok else complex(np.inf, 0.0)
     if full:
         return out.reshape(om.shape + (n + 1,))
     res = out[:, -1].reshape(om.shape)
