@@ -88,6 +88,10 @@ class HeldOutColumns(gym.Wrapper):
         self.columns = list(columns)
         self._next = 0
 
+    def skip(self, resets: int) -> None:
+        """Go on as if ``resets`` resets had happened (a resumed training's evaluations)."""
+        self._next += int(resets)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         col = self.columns[self._next % len(self.columns)]
         self._next += 1

@@ -162,8 +162,10 @@ class Evaluation:
         s = self.settings
         lines = [
             f"Budget {s.get('budget')} trials per episode; env {s.get('env_kwargs')}; "
-            f"episode seeds from {s.get('seed')}; held-out columns: seed "
-            f"{s.get('column_seed')}. Ratios: best separating Gamma / minimum (floored at "
+            f"episode seeds from {s.get('seed')}; "
+            + (f"held-out columns: seed {s.get('column_seed')}. "
+               if s.get("column_seed") is not None else "no held-out columns. ")
+            + f"Ratios: best separating Gamma / minimum (floored at "
             f"Gmin = {s.get('gamma_floor')}); a failed search counts as Gmax "
             f"= {s.get('gamma_none')}. IQR: [25th, 75th percentile]. Trials to 5 %: median over "
             "episodes of the trials used until within 5 % of the simulated minimum ("
@@ -369,6 +371,8 @@ def evaluate_agents(agents: Sequence[str | Agent], *, column_sets: Sequence[str]
 
 # --------------------------------------------------------------------------- figure
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">")
+#: the drive plane's frequency ticks (rad/s)
+_TICKS_125 = [m * 10.0**e for e in range(-1, 5) for m in (1, 2, 5)]
 
 
 def plot_trials(ev: Evaluation, path: str | Path, panels: int = 3):
@@ -379,6 +383,7 @@ def plot_trials(ev: Evaluation, path: str | Path, panels: int = 3):
     import matplotlib
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullFormatter
 
     from analysis.theory import inverse_response
 
@@ -420,6 +425,11 @@ def plot_trials(ev: Evaluation, path: str | Path, panels: int = 3):
                            edgecolors="k", linewidths=0.6, zorder=5)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        # 1-2-5 ticks in plain numbers: matplotlib's minor labels on a 20-500 rad/s log
+        # axis (3x10^1, 4x10^1, ...) overlap at this width
+        ax.xaxis.set_major_locator(FixedLocator(_TICKS_125))
+        ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlim(w_lo, w_hi)
         ax.set_ylim(0.8 * g_lo, 1.25 * g_hi)
         ax.set_xlabel(r"drive frequency $\omega_0$ (rad/s)")
@@ -440,7 +450,8 @@ def plot_trials(ev: Evaluation, path: str | Path, panels: int = 3):
                        label="held"),
                 Line2D([], [], color="0.3", marker="*", ms=11, ls="none",
                        markeredgecolor="k", label="best of the episode")]
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
+    # 3 entries per panel column: 6 across one panel were cut off at both sides
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3 * ncols),
                fontsize=8, frameon=False)
     fig.suptitle("Agents' trials (first episode per column) in the drive plane", fontsize=10)
     path = Path(path)

@@ -105,8 +105,10 @@ def eval_callback_curve(run_dir: str | Path, config: str | Path | None = None) -
 
     An episode's return is ln(Gmax / b) - c budget (the env's telescoping reward; a
     failed search counts b = Gmax), so b = Gmax exp(-(R + c budget)). Evaluation k plays
-    episode i on validation column (9 k + i) mod n for n = 8 columns (``HeldOutColumns``
-    advances once per reset: one reset before the episodes and one after each). For a
+    episode i on validation column ((n + 1) k + i) mod n of its n columns (the callback
+    plays one episode per column; ``HeldOutColumns`` advances once per reset: one reset
+    before the episodes and one after each; the mapping checked with SB3's
+    ``evaluate_policy`` on a logging wrapper, tests/test_agents.py). For a
     linear-model training env the minimum is the linear model's, min_w 1 / |W_N(w)| on
     a 4001-point log grid over the env's range, floored at Gmin. ``config``: a
     ``train_config.json`` with the same validation columns and env, for a run stopped
@@ -126,12 +128,17 @@ def eval_callback_curve(run_dir: str | Path, config: str | Path | None = None) -
     mins = [max(float(np.min(linear_threshold(c, om))), g_min) for c in cols]
     data = np.load(run / "eval" / "evaluations.npz")
     n = len(cols)
+    if data["results"].ndim != 2 or data["results"].shape[1] != n:
+        raise ValueError(f"{run / 'eval' / 'evaluations.npz'}: {data['results'].shape} "
+                         f"results, not one episode per validation column ({n} columns)")
     rows = []
     for k, (steps, res) in enumerate(zip(data["timesteps"], data["results"], strict=True)):
         ratios = []
         for i, ret in enumerate(res):
             b = min(g_max * math.exp(-(float(ret) + env.trial_cost * env.budget)), g_max)
-            ratios.append(b / mins[(9 * k + i) % n] if n == 8 else math.nan)
+            # evaluation k starts after (n + 1) k resets (one before its n episodes and
+            # one after each), so its episode i plays column ((n + 1) k + i) mod n
+            ratios.append(b / mins[((n + 1) * k + i) % n])
         rows.append({"timesteps": int(steps), "median": float(np.median(ratios)),
                      "mean": float(np.mean(ratios)), "ratios": ratios})
     return rows

@@ -227,11 +227,20 @@ def test_tiny_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path, capsys):
     cfg = json.loads((out / "train_config.json").read_text())
     assert cfg["num_timesteps"] == 256 and cfg["env_kwargs"]["model"] == "linear"
     assert cfg["validation_column_seed"] == 10_000
+    first = np.load(out / "eval" / "evaluations.npz")["timesteps"].tolist()
+    # a second run into the same folder without --resume is refused (before: it mixed its
+    # model with the first run's checkpoints, which a later --resume then picked)
+    capsys.readouterr()
+    assert main([*common, "--timesteps", "128"]) == 2
+    assert "already holds a training run" in capsys.readouterr().err
     # resume: continues counting from the latest save (PPO collects 2 x 64 per rollout)
     assert main([*common, "--timesteps", "384", "--resume"]) == 0
     cfg = json.loads((out / "train_config.json").read_text())
     assert cfg["num_timesteps"] == 384 and len(cfg["runs"]) == 2
     assert cfg["runs"][1]["timesteps_from"] == 256 and cfg["runs"][1]["resumed_from"]
+    # ... and extends the evaluations (before: the file held the resumed run's only)
+    ts = np.load(out / "eval" / "evaluations.npz")["timesteps"].tolist()
+    assert ts[:len(first)] == first and len(ts) > len(first) and ts[-1] == 384
     # the saved model is an agent; its observations go through the saved statistics
     agent = SB3Agent(out)
     env = BeadColumnEnv(**{**TINY_ENV, "omega_range": (60.0, 300.0)})
@@ -479,14 +488,49 @@ def test_demo_leaderboard(tmp_path):
     assert (tmp_path / "agents" / "agents_trials.png").is_file()
 
 
-def test_learning_curve_command_inverts_the_eval_returns(tmp_path, capsys):
-    # A training folder made by hand: 8 validation columns, a linear-model env, and
+def test_the_eval_callbacks_episodes_cycle_the_columns_as_the_curve_assumes():
+    """eval_callback_curve maps evaluation k, episode i to column ((n + 1) k + i) mod n:
+    the oracle is SB3's own evaluate_policy on a HeldOutColumns env that logs its resets."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.env_kwargs import HeldOutColumns
+
+    cols = [Column.paper(n) for n in (20, 24, 28, 32, 36)]
+    played = []
+
+    class Logged(HeldOutColumns):
+        def step(self, action):
+            if not played or played[-1][1]:
+                played.append([self._next - 1, False])
+            out = super().step(action)
+            played[-1][1] = out[2] or out[3]
+            return out
+
+    venv = DummyVecEnv([lambda: Monitor(Logged(BeadColumnEnv(model="linear"), cols))])
+
+    class Zero:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros((obs.shape[0], 2), np.float32), None
+
+    n = len(cols)
+    for _ in range(3):
+        evaluate_policy(Zero(), venv, n_eval_episodes=n)
+    assert [c % n for c, _ in played] == [((n + 1) * k + i) % n
+                                          for k in range(3) for i in range(n)]
+
+
+@pytest.mark.parametrize("n_cols", [8, 4])
+def test_learning_curve_command_inverts_the_eval_returns(tmp_path, capsys, n_cols):
+    # A training folder made by hand: n validation columns, a linear-model env, and
     # EvalCallback returns built from a chosen best Gamma b = 1.5 x each column's linear
     # minimum (the env's return telescopes to ln(Gmax / b) - trial_cost x budget). The
-    # command must read the ratio 1.5 back at both evaluations.
+    # command must read the ratio 1.5 back at both evaluations (before, any n other than 8
+    # printed NaN: training's default is 4).
     from shakenv_cli.main import main
 
-    cols = [Column.paper(n) for n in (20, 24, 28, 32, 36, 40, 44, 48)]
+    cols = [Column.paper(n) for n in (20, 24, 28, 32, 36, 40, 44, 48)[:n_cols]]
     run = tmp_path / "run"
     (run / "eval").mkdir(parents=True)
     (run / "train_config.json").write_text(json.dumps({
@@ -496,13 +540,13 @@ def test_learning_curve_command_inverts_the_eval_returns(tmp_path, capsys):
     g_min, g_max = env.gamma_range
     om = np.geomspace(*env.omega_range, 4001)
     mins = [max(float(np.min(linear_threshold(c, om))), g_min) for c in cols]
-    results = np.empty((2, 8))
+    results = np.empty((2, n_cols))
     for k in range(2):
-        for i in range(8):
-            b = 1.5 * mins[(9 * k + i) % 8]
+        for i in range(n_cols):
+            b = 1.5 * mins[((n_cols + 1) * k + i) % n_cols]
             results[k, i] = math.log(g_max / b) - env.trial_cost * env.budget
     np.savez(run / "eval" / "evaluations.npz", timesteps=np.array([100, 200]),
-             results=results, ep_lengths=np.full((2, 8), 32))
+             results=results, ep_lengths=np.full((2, n_cols), 32))
     png = tmp_path / "lc.png"
     assert main(["learning-curve", f"hand={run}", "--out", str(png)]) == 0
     out = capsys.readouterr().out

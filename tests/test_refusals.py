@@ -518,3 +518,90 @@ def test_the_critical_command_offers_every_model(capsys):
     # the command's rtol is 1e-3; the oracle the same model at rtol 1e-8 (0.3127344)
     ref = critical_froude(PAPER, 120.0, criterion="force", model="periodic", rtol=1e-8)
     assert float(row[2]) == pytest.approx(ref.gamma, rel=1e-3)
+
+
+# ------------------------------------------------------------- 12. a second audit
+# env, agents, training, testing helpers (2026-12-22); each test failed before.
+def test_the_vector_env_and_reset_name_bad_arguments():
+    """Before: a bare KeyError 'FOO', "'float' object is not iterable", and a dict
+    update error for options="column"."""
+    from shakenv.env.vector import BeadColumnVectorEnv
+
+    with pytest.raises(ValueError, match="autoreset_mode must be one of 'NextStep'"):
+        BeadColumnVectorEnv(2, autoreset_mode="foo", model="linear")
+    venv = BeadColumnVectorEnv(3, model="linear")
+    for bad in (1.5, True, "a", [0, -1, 2]):
+        with pytest.raises(ValueError, match="seed must be None, an integer >= 0"):
+            venv.reset(seed=bad)
+    venv.reset(seed=[1, None, 2])  # still accepted
+    with pytest.raises(ValueError, match="options must be a dict"):
+        BeadColumnEnv(model="linear").reset(options="column")
+
+
+def test_hyperparameters_out_of_range_fail_in_one_line(tmp_path):
+    """Before: gamma = 2 trained without a word, batch_size = 0 ended in SB3's assert."""
+    from agents.sb3.hyperparams import load_hyperparams
+
+    for text, match in [("gamma: 2.0", r"gamma must lie in \(0, 1\]"),
+                        ("batch_size: 0", r"batch_size must lie in \[2, inf\)"),
+                        ("n_envs: 0", r"n_envs must lie in \[1, inf\)")]:
+        path = tmp_path / "hp.yml"
+        path.write_text(f"shakenv/BeadColumn-v0:\n  {text}\n")
+        with pytest.raises(ValueError, match=match):
+            load_hyperparams("ppo", path)
+    for name in ("ppo", "ppo_fast", "ppo_tuned", "rppo", "sac"):  # the shipped files pass
+        algo = "rppo" if name == "rppo" else ("sac" if name == "sac" else "ppo")
+        load_hyperparams(algo, f"agents/hyperparams/{name}.yml")
+
+
+def test_the_testing_helpers_refuse_impossible_input():
+    """Before: a negative best passed with below_rtol = 2, a NaN best read as "no
+    separating drive", and onset_minimum of the periodic model under the geometric
+    criterion said it converged nowhere."""
+    from shakenv.testing import assert_agent_near_minimum, onset_minimum
+
+    for best, kw in [(-0.3, dict(below_rtol=2)), (0.0, dict(below_rtol=1.0))]:
+        with pytest.raises(ValueError, match="below_rtol must lie in"):
+            assert_agent_near_minimum(best, 0.3, **kw)
+    for best in (-0.3, math.nan, 0.0):
+        with pytest.raises(ValueError, match="best must be a Gamma > 0, or inf"):
+            assert_agent_near_minimum(best, 0.3)
+    with pytest.raises(AssertionError, match="found no separating drive"):
+        assert_agent_near_minimum(math.inf, 0.3)
+    with pytest.raises(ValueError, match="answers the force criterion only"):
+        onset_minimum(PAPER, model="periodic", criterion="geometric")
+
+
+def test_a_curve_margin_is_not_compared_as_a_force_without_saying_so():
+    """The curve model's margin is 1 - Gamma / Gamma_c: the failure note says so (before:
+    "margins are in units of g")."""
+    from shakenv.testing import assert_margin_close
+
+    drive = Drive.from_froude(0.2, 120.0)
+    with pytest.raises(AssertionError, match=r"1 - Gamma / Gamma_c\(w0\) \(margin_kind "
+                                             r"'onset'\), not a force"):
+        assert_margin_close(5.0, PAPER, drive, model="curve")
+
+
+def test_a_sweep_error_row_says_not_converged_once(monkeypatch):
+    """Before: a search whose message begins "not converged: ..." (the time-domain
+    search's own) was stored as "not converged: not converged: ..."."""
+    from dataclasses import replace
+
+    from analysis.sweep import point
+
+    spec = SweepSpec(omega=[100.0], n_beads=[5], model="continuum")
+    params = spec.points()[0]
+    real = point.critical_froude
+
+    def unconverged(*args, **kw):
+        return replace(real(*args, **kw), converged=False,
+                       message="not converged: bracket width 0.1 >= rtol 0.001")
+
+    monkeypatch.setattr(point, "critical_froude", unconverged)
+    row = point.compute_point(dict(params))
+    assert row["error"] == "not converged: bracket width 0.1 >= rtol 0.001"
+    monkeypatch.setattr(point, "critical_froude", lambda *a, **k: replace(
+        real(*a, **k), converged=False, message="no separation up to Gamma = 20"))
+    assert point.compute_point(dict(params))["error"] == (
+        "not converged: no separation up to Gamma = 20")

@@ -225,7 +225,7 @@ def test_agent_near_minimum_passes_and_fails_in_each_direction():
     rec = SimpleNamespace(best_gamma=1.2 * m.gamma, best_omega=140.0, agent="ppo",
                           column=SMALL)
     with pytest.raises(AssertionError, match=_parts(
-            "Agent 'ppo''s best Gamma is 20 % above the linear model's minimum", "N=10",
+            "Agent ppo's best Gamma is 20 % above the linear model's minimum", "N=10",
             "best Gamma:", "at w0 = 140 rad/s", "linear model's minimum:",
             "ratio:", "best / minimum = 1.2", "allowed [0.95, 1.05]", "stopped short")):
         assert_agent_near_minimum(rec, m)

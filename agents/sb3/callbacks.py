@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.callbacks import (
     BaseCallback,
     CallbackList,
@@ -64,8 +65,15 @@ class StopAfter(BaseCallback):
 def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str, Any],
                    eval_freq: int, eval_columns: int, checkpoint_freq: int, norm_kwargs,
                    max_seconds: float | None = None, prior: str | None = None,
-                   residual: float | None = None):
-    """(CallbackList, validation columns, the StopAfter or None) of one training run."""
+                   residual: float | None = None, resume: bool = False):
+    """(CallbackList, validation columns, the StopAfter or None) of one training run.
+
+    ``resume``: the evaluations so far (``eval/evaluations.npz``) are kept and extended,
+    the best mean return so far is the bar a new best model must pass, and the
+    evaluation env goes on cycling the validation columns where the last run left them
+    (so that evaluation k, episode i plays column ((n + 1) k + i) mod n throughout, as
+    ``agents.learning_curve.eval_callback_curve`` reads it).
+    """
     callbacks = []
     stopper = None
     if max_seconds is not None:
@@ -80,9 +88,14 @@ def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str
     if eval_freq > 0 and eval_columns > 0:
         columns = validation_columns(env_kwargs, eval_columns)
         eval_kw = dict(env_kwargs)
+        history = out / "eval" / "evaluations.npz"
+        past = dict(np.load(history)) if resume and history.is_file() else None
+        done = len(past["timesteps"]) if past is not None else 0
 
         def make_eval_env():
-            return HeldOutColumns(BeadColumnEnv(**eval_kw), columns)
+            held = HeldOutColumns(BeadColumnEnv(**eval_kw), columns)
+            held.skip((len(columns) + 1) * done)  # the resets of the evaluations so far
+            return held
 
         # wrapped like the training env (VecNormalize over VecMonitor), as
         # sync_envs_normalization walks both wrapper stacks in step
@@ -91,9 +104,16 @@ def make_callbacks(out: Path, hp: HyperParams, n_envs: int, env_kwargs: dict[str
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
                                     **{k: v for k, v in norm_kwargs.items()
                                        if k not in ("norm_reward",)})
-        callbacks.append(EvalCallback(
+        evaluator = EvalCallback(
             eval_env, n_eval_episodes=len(columns), eval_freq=max(eval_freq // n_envs, 1),
             best_model_save_path=str(out / "best"), log_path=str(out / "eval"),
             deterministic=True, verbose=0,
-            callback_on_new_best=SaveVecNormalize(out / "best" / VECNORM_NAME)))
+            callback_on_new_best=SaveVecNormalize(out / "best" / VECNORM_NAME))
+        if past is not None and done:
+            # EvalCallback rewrites the file from these lists at every evaluation
+            evaluator.evaluations_timesteps = [int(t) for t in past["timesteps"]]
+            evaluator.evaluations_results = [list(r) for r in past["results"]]
+            evaluator.evaluations_length = [list(n) for n in past["ep_lengths"]]
+            evaluator.best_mean_reward = float(np.max(np.mean(past["results"], axis=1)))
+        callbacks.append(evaluator)
     return CallbackList(callbacks), columns, stopper

@@ -113,6 +113,33 @@ _ALGO_KEYS: dict[str, dict[str, Callable[[str, Any], Any]]] = {
             "use_sde_at_warmup": _as_bool},
 }
 _META_KEYS = {"n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs"}
+#: the ranges SB3 and the algorithms' definitions allow: (lowest, highest, lowest allowed
+#: itself); checked here, so that a bad file fails in one line before any training
+_RANGES: dict[str, tuple[float, float, bool]] = {
+    "gamma": (0.0, 1.0, False), "gae_lambda": (0.0, 1.0, True), "tau": (0.0, 1.0, False),
+    "learning_rate": (0.0, math.inf, False), "clip_range": (0.0, math.inf, False),
+    "ent_coef": (0.0, math.inf, True), "vf_coef": (0.0, math.inf, True),
+    "max_grad_norm": (0.0, math.inf, False), "batch_size": (2, math.inf, True),
+    "n_steps": (1, math.inf, True), "n_epochs": (1, math.inf, True),
+    "buffer_size": (1, math.inf, True), "learning_starts": (0, math.inf, True),
+    "train_freq": (1, math.inf, True), "gradient_steps": (-1, math.inf, True),
+    "target_update_interval": (1, math.inf, True), "sde_sample_freq": (-1, math.inf, True),
+    "n_envs": (1, math.inf, True), "n_timesteps": (1, math.inf, True),
+}
+
+
+def _check_range(name: str, v: Any) -> Any:
+    """v itself, or ValueError naming the hyperparameter and its range (schedules and
+    strings such as "auto" are checked by their own parsers)."""
+    if name not in _RANGES or not isinstance(v, int | float) or isinstance(v, bool):
+        return v
+    lo, hi, closed = _RANGES[name]
+    if not ((v >= lo if closed else v > lo) and v <= hi):
+        left = "[" if closed else "("
+        right = "]" if math.isfinite(hi) else ")"
+        raise ValueError(f"hyperparameter {name} must lie in {left}{lo:g}, {hi:g}{right}, "
+                         f"got {v!r}")
+    return v
 _NORMALIZE_KEYS = {"norm_obs": bool, "norm_reward": bool, "clip_obs": float,
                    "clip_reward": float, "gamma": float, "epsilon": float}
 
@@ -276,7 +303,7 @@ def load_hyperparams(algo: str, path: str | Path | None = None,
     if unknown:
         raise ValueError(f"{path}: unknown {algo} hyperparameter(s) {sorted(unknown)}; "
                          f"allowed: {sorted(set(schema) | _META_KEYS)}")
-    kwargs = {k: schema[k](k, v) for k, v in block.items() if k in schema}
+    kwargs = {k: _check_range(k, schema[k](k, v)) for k, v in block.items() if k in schema}
     policy = block.get("policy", "MlpPolicy")
     if not isinstance(policy, str):
         raise ValueError(f"hyperparameter policy must be a string, got {policy!r}")
@@ -284,8 +311,9 @@ def load_hyperparams(algo: str, path: str | Path | None = None,
     if norm is not None and "gamma" in kwargs and "gamma" not in norm:
         norm["gamma"] = kwargs["gamma"]  # the zoo's rule: reward scaling uses the discount
     return HyperParams(algo=algo, policy=policy,
-                       n_envs=_as_int("n_envs", block.get("n_envs", 1)),
-                       n_timesteps=_as_int("n_timesteps", block.get("n_timesteps", 10_000)),
+                       n_envs=_check_range("n_envs", _as_int("n_envs", block.get("n_envs", 1))),
+                       n_timesteps=_check_range("n_timesteps", _as_int(
+                           "n_timesteps", block.get("n_timesteps", 10_000))),
                        normalize=norm, algo_kwargs=kwargs,
                        policy_kwargs=parse_policy_kwargs(block.get("policy_kwargs")),
                        source=str(path))

@@ -157,6 +157,12 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     if torch_threads:
         torch.set_num_threads(int(torch_threads))
     previous: dict[str, Any] = {}
+    if not resume and _latest(out) is not None:
+        # a second run into the same folder would leave the first one's checkpoints and
+        # evaluations beside its own model, and a later --resume would pick the first's
+        raise ValueError(f"--out {out} already holds a training run (a model or "
+                         "checkpoints); continue it with --resume, or train into a new "
+                         "folder")
     latest = _latest(out) if resume else None
     if resume and latest is None:
         raise ValueError(f"--resume: nothing to resume in {out} (no checkpoint, no model)")
@@ -210,7 +216,7 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     callback, columns, stopper = make_callbacks(
         out, hp, n_envs, env_kw, eval_freq, eval_columns, checkpoint_freq, norm,
         max_seconds=None if max_minutes is None else 60.0 * max_minutes, prior=prior,
-        residual=residual)
+        residual=residual, resume=latest is not None)
     remaining = total - model.num_timesteps
     t0 = time.perf_counter()
     if remaining > 0:

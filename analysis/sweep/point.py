@@ -38,7 +38,9 @@ def compute_point(params: dict[str, Any]) -> dict[str, Any]:
                    converged=int(res.converged), model=res.model,
                    error_bound=res.error_bound, search=res.search, message=res.message)
         row["status"] = "ok" if res.converged else "error"
-        row["error"] = None if res.converged else f"not converged: {res.message}"
+        msg = res.message
+        row["error"] = None if res.converged else (
+            msg if msg.startswith("not converged") else f"not converged: {msg}")
     except Exception as exc:  # a failing point is data, not a crash of the sweep
         row["status"] = "error"
         row["error"] = f"{type(exc).__name__}: {exc}"

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -223,11 +224,17 @@ class BeadColumnEnv(gym.Env):
     Entries 6-10 are the episode's memory: the tightest bracket of the onset found so far
     (every drive above entry 6 at its w0 separates, every drive below entry 9 at its w0
     holds), so a feed-forward policy can run a search. The margin (`Answer.margin` of the
-    answering model) is, for "curve" and "periodic" answers, 1 - Gamma / Gamma_c(w0) with
-    the periodic model's onset Gamma_c (`info["margin_kind"] == "onset"`: the same form as
-    the linear model's 1 - Gamma |W_N|); a time-domain answer gives its own force margin
-    (the minimum over the judged periods of the top contact force over g, continued by the
-    opening gap), which agrees in sign and in 0 at onset. asinh keeps small margins linear
+    answering model) depends on who answered (`info["model"]`, `info["margin_kind"]`):
+    * "curve" answers ("onset"): 1 - Gamma / Gamma_c(w0) with the periodic model's onset
+      Gamma_c, the same form as the linear model's 1 - Gamma |W_N|;
+    * "periodic" answers (the curve model's fallback where its band does not decide, or
+      `model="periodic"`): the orbit's top force minimum over g ("exact"), or beyond the
+      orbit's existence that margin continued from the onset ("extrapolated");
+    * "timedomain" answers: the minimum over the judged periods of the top contact force
+      over g, continued by the opening gap.
+    All agree in sign and in 0 at onset, not in size away from it (the paper's column,
+    Gamma = 0.482 at 223.6 rad/s: 0.625 from the curve, 0.572 from the orbit), so a policy
+    sees entry 4 change scale where the answering model changes. asinh keeps small margins linear
     and compresses deep openings. The response is the answering model's |A_N/A0| where it
     has one, else the discrete linear model's |W_N(w0)|. The descriptors (11-14) map the
     column's parameters linearly in log onto [-1, 1] by the ranges of
@@ -427,6 +434,9 @@ class BeadColumnEnv(gym.Env):
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options must be a dict (allowed key: 'column') or None, got "
+                             f"{type(options).__name__}")
         options = dict(options or {})
         unknown = set(options) - {"column"}
         if unknown:

@@ -59,7 +59,7 @@ class ColumnDistribution:
         Seed of the pool (default 0).
 
     With these defaults the first resonance w_1 ~ kappa^{1/3} g^{1/6} L^{-5/6} lies between
-    about 50 and 330 rad/s, inside the env's default drive range 5..500 rad/s.
+    about 50 and 330 rad/s, inside the env's default drive range 20..500 rad/s.
     A degenerate range (low == high) fixes that parameter. Draws use the generator passed
     to ``sample`` (the env's ``np_random``), four uniforms in the order N, L, kappa, beta.
     """

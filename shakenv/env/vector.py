@@ -22,6 +22,7 @@ mode simulate one by one (``simulate(record=...)``: the batch kernel does not re
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -133,7 +134,12 @@ class BeadColumnVectorEnv(VectorEnv):
             try:
                 autoreset_mode = AutoresetMode(autoreset_mode)
             except ValueError:
-                autoreset_mode = AutoresetMode[autoreset_mode.upper()]
+                try:
+                    autoreset_mode = AutoresetMode[autoreset_mode.upper()]
+                except KeyError:
+                    allowed = ", ".join(repr(m.value) for m in AutoresetMode)
+                    raise ValueError(f"autoreset_mode must be one of {allowed} (or an "
+                                     f"AutoresetMode), got {autoreset_mode!r}") from None
         if not isinstance(autoreset_mode, AutoresetMode):
             raise ValueError(f"autoreset_mode must be an AutoresetMode, got {autoreset_mode!r}")
         if render_mode not in (None, "rgb_array"):
@@ -158,7 +164,15 @@ class BeadColumnVectorEnv(VectorEnv):
             super().reset(seed=int(seed))
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            def one(x):
+                return x is None or (isinstance(x, int | np.integer)
+                                     and not isinstance(x, bool) and x >= 0)
+            seeds = (list(seed) if isinstance(seed, Iterable)
+                     and not isinstance(seed, str | bytes) else None)
+            if seeds is None or not all(one(x) for x in seeds):
+                raise ValueError(f"seed must be None, an integer >= 0, or a list of "
+                                 f"num_envs = {self.num_envs} of them (or None), got "
+                                 f"{seed!r}")
             if len(seeds) != self.num_envs:
                 raise ValueError(f"a list of seeds must have num_envs = {self.num_envs} "
                                  f"entries, got {len(seeds)}")

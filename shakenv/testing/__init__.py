@@ -333,7 +333,8 @@ def assert_response_matches_linear(actual, column: Column | None = None,
         Default ``actual.column`` (a ``PeriodicOrbit`` carries it).
     drive : Drive or float, optional
         The drive (its amplitude sets the strain quoted on failure), or just w0 in rad/s.
-        Default ``actual.drive``.
+        Default ``actual.drive`` (a ``PeriodicOrbit`` carries it; a ``SimResult`` or an
+        ``Answer`` does not: pass the drive with those).
     rtol, atol : float
         Pass if |actual - W_N| <= atol + rtol |W_N| (dimensionless, >= 0).
     modulus : bool
@@ -356,7 +357,8 @@ def assert_response_matches_linear(actual, column: Column | None = None,
     if drive is None:
         drive = getattr(actual, "drive", None)
         if drive is None:
-            raise ValueError("drive is required (actual carries no drive)")
+            raise ValueError(f"drive is required: actual ({type(actual).__name__}) carries "
+                             "no drive; pass the Drive (or w0 in rad/s) it was run at")
     if isinstance(drive, Drive):
         omega, amp = drive.omega, drive.amplitude
     else:
@@ -484,7 +486,15 @@ def assert_margin_close(actual, column: Column, drive: Drive, *, model: Any = "p
             ("ratio", f"actual / {mdl.name} = {_fmt(_ratio(got, ref))}"),
             ("tolerance", _tolerance_row(abs(got - ref) if math.isfinite(got) else math.inf,
                                          atol, rtol, ref))]
-    notes = [f"margins are in units of {_MARGIN_UNIT[criterion]}"]
+    if ans.margin_kind == "onset":
+        notes = [f"the {mdl.name} model's margin is 1 - Gamma / Gamma_c(w0) (margin_kind "
+                 f"'onset'), not a force in units of {_MARGIN_UNIT[criterion]}: compare it "
+                 "with a margin of the same kind; the two agree only in sign and at 0"]
+    else:
+        notes = [f"margins are in units of {_MARGIN_UNIT[criterion]}"]
+        if ans.margin_kind == "extrapolated":
+            notes.append(f"the {mdl.name} model's margin is continued from the onset to "
+                         "first order (no orbit exists at this drive), not an orbit's force")
     if (got > 0) != (ref > 0):
         notes.append("the two disagree on the verdict (one holds, one separates)")
     if math.isfinite(bound) and bound > atol:
@@ -533,7 +543,8 @@ def onset_minimum(column: Column, omega_range: tuple[float, float] = (5.0, 500.0
     ----------
     column : Column
     omega_range : (float, float)
-        Lowest and highest w0 in rad/s (default the env's ``omega_range``, 5-500 rad/s).
+        Lowest and highest w0 in rad/s (default 5-500 rad/s, wider than the env's
+        default ``omega_range``, 20-500 rad/s: pass the env's range for its minimum).
     n : int
         Log-spaced grid points over ``omega_range`` (>= 1; default 64).
     omegas : array_like, optional
@@ -577,6 +588,8 @@ def onset_minimum(column: Column, omega_range: tuple[float, float] = (5.0, 500.0
         if om.size == 0:
             raise ValueError("omegas must hold at least one frequency")
     mdl = _model(model)
+    if criterion not in mdl.criteria:  # no grid point could answer: say why, not "none"
+        raise ValueError(mdl.supports(column, float(om[0]), criterion))
     if type(mdl).threshold is Model.threshold:  # the base class's: no direct threshold
         raise ValueError(f"the {mdl.name} model has no direct threshold; for the "
                          "time-domain minimum use agents.score.simulated_minimum")
@@ -663,9 +676,14 @@ def assert_agent_near_minimum(best, minimum, *, rtol: float = 0.05,
     """
     rtol = _tol("rtol", rtol)
     below = rtol if below_rtol is None else _tol("below_rtol", below_rtol)
+    if not below < 1.0:  # a best Gamma is > 0: the band below the minimum ends above 0
+        raise ValueError(f"below_rtol must lie in [0, 1), got {show(below)}")
     floor = _tol("gamma_floor", gamma_floor)
-    got = _number("best.best_gamma", best.best_gamma) if hasattr(best, "best_gamma") else \
-        _number("best", best)
+    name = "best.best_gamma" if hasattr(best, "best_gamma") else "best"
+    got = _number(name, best.best_gamma if hasattr(best, "best_gamma") else best)
+    if not got > 0:  # NaN too: inf (nothing separated) is the only non-Gamma allowed
+        raise ValueError(f"{name} must be a Gamma > 0, or inf where no trial separated, got "
+                         f"{show(got)}")
     m = _gamma_of("minimum", minimum)
     if not (math.isfinite(m) and m > 0):
         raise ValueError(f"minimum must be a finite Gamma > 0, got {show(m)}")
@@ -675,7 +693,7 @@ def assert_agent_near_minimum(best, minimum, *, rtol: float = 0.05,
         return
     column = column if column is not None else getattr(best, "column", None)
     who = getattr(best, "agent", None)
-    label = f"agent {who!r}" if isinstance(who, str) and who else "the agent"
+    label = f"agent {who}" if isinstance(who, str) and who else "the agent"
     m_model = getattr(minimum, "model", None)
     m_label = (f"{m_model} model's minimum" if isinstance(m_model, str) and m_model
                else "minimum")

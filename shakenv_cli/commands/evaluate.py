@@ -20,8 +20,9 @@ def register(sub) -> None:
         "the theory's min R^-1, print a markdown leaderboard and write it, the episodes "
         "(JSON) and a figure of the trials into --out.")
     p.add_argument("--agent", nargs="+", action="extend", required=True,
-                   help="random, scan, scripted, or a path to a saved model (folder or .zip), "
-                   "optionally NAME=PATH; several allowed")
+                   help="random, scan, scripted, bayesopt, pretrained (the shipped policy), "
+                   "or a path to a saved model (folder or .zip), optionally NAME=PATH; "
+                   "several allowed")
     p.add_argument("--episodes", type=count(1, 100_000), default=4,
                    help="episodes per agent and column (default 4; seeds --seed, --seed+1, ...)")
     p.add_argument("--columns", nargs="+", action="extend", choices=["paper", "randomized"],
@@ -36,7 +37,8 @@ def register(sub) -> None:
     p.add_argument("--budget", type=count(1, 10**6), default=None,
                    help="trials per episode (default 32)")
     p.add_argument("--env-kwargs", type=json_dict, default=None,
-                   help='BeadColumnEnv arguments as JSON (default {"model": "auto"})')
+                   help="BeadColumnEnv arguments as JSON (default {}: the env's defaults, "
+                   "model 'curve')")
     p.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     p.add_argument("--cache-dir", default="out/cache",
                    help="cache of simulated minima (default out/cache)")

@@ -47,6 +47,9 @@ def read_onsets(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list[s
             lines = list(enumerate(csv.reader(fh), start=1))
         except csv.Error as exc:
             raise ValueError(f"{name}: not a readable CSV file ({exc})") from None
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{name}: not a UTF-8 text file (byte {exc.start}: "
+                             f"{exc.reason}); save the CSV as UTF-8") from None
     rows = [(n, [f.strip() for f in r]) for n, r in lines
             if r and any(f.strip() for f in r) and not r[0].lstrip().startswith("#")]
     if not rows:
