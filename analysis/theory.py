@@ -7,6 +7,10 @@ amplitude to the top amplitude)
     R^{-1}(w) = Gamma(3/5) | (z/2)^{2/5} J_{-2/5}(z) |,
     z(w) = (6/5) w ell / sqrt(3 kappa / 2 - i w beta),   ell = (kappa L^5 / g)^{1/6}.
 
+(-i w beta is the paper's sign, its Fourier convention e^{-i w t}; with e^{i w t} it is
++i w beta. The function is entire in z² with real coefficients, so both give conjugate
+z² and the same modulus: docs/physics.md §2.)
+
 The theory's onset criterion is Gamma = A0 w² / g >= R^{-1}(w): the top bead's
 acceleration amplitude reaches g. Everything here is vectorised over ``omega`` (rad/s):
 a scalar gives a Python float, an array an ndarray of the same shape.
@@ -365,16 +369,31 @@ def _chunks(sc: _Scene, first: int = 8 * _POINTS_PER_FEATURE):
         n = min(2 * n, 2**20)
 
 
+def _refine(f, lo: float, hi: float) -> float:
+    """argmin of f on [lo, hi] by scipy's bounded Brent, in the offset u = w - (lo + hi) / 2:
+    its tolerance sqrt(eps) |x| + xatol / 3 would be ~2e-6 rad/s in w itself at 120 rad/s,
+    which at beta <~ 1e-5 m²/s is wider than the well's rounded bottom (R^{-1} ~ 7e-3 per
+    rad/s off it) and left the minimum 1000x too high at beta = 1e-9."""
+    x = 0.5 * (lo + hi)
+    for _ in range(2):  # the second pass centred on the first's answer, within its error
+        res = so.minimize_scalar(lambda u, c=x: f(c + u), bounds=(lo - x, hi - x),
+                                 method="bounded",
+                                 options={"xatol": max(1e-13 * (hi - lo), 4e-16 * hi),
+                                          "maxiter": 500})
+        x_new = x + float(res.x)
+        reach = 1e-7 * (hi - lo) + 1e-13 * hi  # > sqrt(eps) |u| + xatol / 3 of that pass
+        lo, hi, x = max(lo, x_new - reach), min(hi, x_new + reach), x_new
+    return x
+
+
 def _refine_min(sc: _Scene, lo: float, hi: float) -> tuple[float, float]:
-    res = so.minimize_scalar(lambda x: _rinv_scalar(sc, x), bounds=(lo, hi), method="bounded",
-                             options={"xatol": 1e-12 * hi, "maxiter": 200})
-    return float(res.x), float(res.fun)
+    x = _refine(lambda w: _rinv_scalar(sc, w), lo, hi)
+    return x, float(_rinv_scalar(sc, x))
 
 
 def _refine_max(sc: _Scene, lo: float, hi: float) -> tuple[float, float]:
-    res = so.minimize_scalar(lambda x: -_rinv_scalar(sc, x), bounds=(lo, hi),
-                             method="bounded", options={"xatol": 1e-12 * hi, "maxiter": 200})
-    return float(res.x), -float(res.fun)
+    x = _refine(lambda w: -_rinv_scalar(sc, w), lo, hi)
+    return x, float(_rinv_scalar(sc, x))
 
 
 class ResponseMinimum(NamedTuple):
@@ -549,11 +568,14 @@ def omega_max(column: Column) -> float:
     As beta -> infinity, w_max tends to a finite limit, sqrt(7.68 b / a) ~ 192.3 rad/s in
     the paper's scene (from |f(z)| ~ |1 - (5/12) z² + (25/768) z⁴| with z² ~ i a w / beta).
 
-    Limits. Cost grows like beta^{-1/2}; below beta ~ 1e-9 m²/s the scan refuses
-    (ValueError). At very large beta the dip 1 - min R^{-1} ~ (5/12) a b / beta² sinks
-    towards the rounding level of R^{-1} (~1e-15): in the paper's scene w_max loses
-    digits beyond beta ~ 1e7 m²/s (1e-5 relative at 1e8) and the scan refuses
-    (ValueError) once the dip is below 1e-12 (beta ~ 4e8 m²/s).
+    Limits. Cost grows like beta^{-1/2} (9 s at beta = 1e-7 m²/s on this project's 2-core
+    machine); below beta ~ 1e-9 m²/s the scan refuses (ValueError). At very large beta the
+    dip 1 - min R^{-1} ~ (5/12) a b / beta² sinks towards the rounding level of R^{-1}
+    (~1e-15): in the paper's scene w_max loses digits beyond beta ~ 1e7 m²/s, relative to
+    the beta -> infinity limit (which the true w_max approaches from above, by 3.7e-7 at
+    beta = 1e5 and falling like beta^{-2}) -5.6e-7 at 1e7, -4.8e-5 at 1e8, -5.9e-4 at 3e8
+    and -8.0e-4 at 3.5e8 (measured by an audit; no warning is given), and the scan
+    refuses (ValueError) once the dip is below 1e-12 (beta ~ 4e8 m²/s).
     """
     _scene(column)  # validates
     return _cached(_OMEGA_MAX_CACHE, column, _omega_max)
@@ -571,8 +593,10 @@ def omega_max_strong_damping(column: Column) -> float:
 
 # --------------------------------------------------------------------------- amplitudes
 def _g_over_w2(column: Column, w: np.ndarray) -> np.ndarray:
-    """g / w² in m, inf at w = 0 (its limit), without a division warning."""
-    return np.where(w == 0, np.inf, column.gravity / np.where(w == 0, 1.0, w * w))
+    """g / w² in m: inf at w = 0 (its limit) and where w² underflows, 0 where it
+    overflows; no floating-point warning (at w = 1e-200 or 1e200 numpy warned)."""
+    with np.errstate(over="ignore", divide="ignore", under="ignore"):
+        return column.gravity / (w * w)
 
 
 def critical_amplitude(column: Column, omega: ArrayLike) -> ArrayLike:
@@ -591,7 +615,12 @@ def critical_amplitude(column: Column, omega: ArrayLike) -> ArrayLike:
         A0 in m; ``inf`` at w = 0 (the limit g / w²).
     """
     w, scalar = _omega_array(omega)
-    return _wrap(_g_over_w2(column, w) * _rinv(_scene(column), w), scalar)
+    r = _rinv(_scene(column), w)
+    with np.errstate(invalid="ignore", over="ignore"):
+        amp = _g_over_w2(column, w) * r
+    # g / w² underflows to 0 where R^{-1} has overflowed (w >~ 1e154 rad/s): 0 x inf, and
+    # the amplitude is unbounded there, not NaN
+    return _wrap(np.where(np.isposinf(r), np.inf, amp), scalar)
 
 
 def critical_amplitude_small_omega(column: Column, omega: ArrayLike) -> ArrayLike:

@@ -247,6 +247,22 @@ def test_well_depths_match_first_order_damping():
     np.testing.assert_allclose(wells, pred, rtol=1e-3)
 
 
+@pytest.mark.parametrize("beta", [1e-5, 1e-7, 1e-9, 1e-12])
+def test_the_minimum_of_weak_damping_is_the_first_wells_depth(beta):
+    """At weak damping the global minimum is the first well, of depth m_1 (the first-order
+    formula above, whose relative error O(tau_1) ~ beta is below 1e-5 here). Before: the
+    bounded refinement's tolerance sqrt(eps) |w| ~ 2e-6 rad/s was wider than the well's
+    rounded bottom, and the minimum came out 45 % high at 1e-6, 7x at 1e-9 and in another
+    well at 1e-12 (found by an audit against dense grids of the same R^{-1})."""
+    col = PAPER.replace(beta=beta)
+    sigma_inf = 1.44 * col.length_scale**2 * 1.5 * col.kappa / col.beta**2
+    j1 = th.bessel_zeros(1)[0]
+    m1 = math.gamma(0.6) * 2**-1.4 * j1**2.4 * abs(sp.jv(0.6, j1)) / math.sqrt(sigma_inf - j1**2)
+    got = th.response_minimum(col)
+    assert got.omega == pytest.approx(th.resonances(col, 1)[0], rel=1e-9)
+    assert got.value == pytest.approx(m1, rel=1e-3)
+
+
 @settings(max_examples=40, deadline=None)
 @given(beta=st.floats(1e-3, 2000.0), length=st.floats(0.05, 5.0),
        kappa=st.floats(1e2, 1e8), gravity=st.floats(1.0, 30.0))
@@ -309,3 +325,27 @@ def test_critical_amplitude():
     # It approximates the exact elastic A0 to O(g T² w²) (3/100 coefficient, x2 margin).
     exact = th.critical_amplitude(ELASTIC, w[:2])
     assert np.all(np.abs(exact - small[:2]) < 2 * 0.03 * g * PAPER.time_scale**2 * w[:2] ** 2)
+
+
+def test_critical_amplitude_at_extreme_frequencies_is_inf_without_warnings():
+    """Before: NaN at w = 1e300 (g / w² underflowed to 0 where R^{-1} had overflowed to
+    inf) and numpy's divide / overflow warnings at w = 1e-200 and 1e200 (an audit). The
+    limits: A0 -> inf as w -> 0 (g / w²) and as w -> inf (R^{-1} grows without bound)."""
+    import warnings
+
+    w = np.array([1e-200, 1e-160, 1e160, 1e200, 1e300, 1.7e308])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        a = th.critical_amplitude(PAPER, w)
+        th.critical_amplitude_small_omega(PAPER, w)
+    assert np.all(np.isposinf(a))
+
+
+def test_the_scans_largest_chunk_is_within_the_frequency_cap():
+    """omega_max and response_minimum scan R^{-1} in chunks of up to 2^20 frequencies, each
+    checked by check_omega: a cap below that (1e6, briefly) broke omega_max for beta <=
+    1e-7 m²/s with "omega has 1048576 values; at most 1000000" (an audit)."""
+    from shakenv.models.linear import MAX_FREQUENCIES, check_omega
+
+    assert MAX_FREQUENCIES >= 2**20
+    assert check_omega(np.linspace(1.0, 2.0, 2**20)).size == 2**20

@@ -27,7 +27,10 @@ PANELS = ((127.0, (70.0, 190.0)), (10.0, (95.0, 140.0)))
 
 
 def response_data(progress: bool = False, harmonics: int = 24) -> list[dict]:
-    """Per panel: beta, the window, min Gamma_c, and one branch per fraction."""
+    """Per panel: beta, the window, min Gamma_c over 7 frequencies around the theory's
+    response minimum (the converged ones: a grid minimum, above the column's own where
+    the resonance is sharper than the grid, as at beta = 10), and one branch per
+    fraction of it."""
     out = []
     jobs = [(beta, win) for beta, win in PANELS]
     for beta, (lo, hi) in progress_bar(jobs, desc="response branches", enabled=progress):
@@ -70,8 +73,12 @@ def make_response(column: Column | None = None, progress: bool = False,
         ax.set_xlim(*d["window"])
         ax.set_xlabel(r"drive frequency $\omega_0$ (rad/s)")
         ax.set_ylabel(r"$|A_N / A_0|$ (fundamental)")
+        # the minimum over the 7 converged onsets of response_data's grid, not the
+        # column's minimum: at beta = 10 the resonance is sharper than the grid, and near
+        # 117.6-118.5 rad/s fresh onsets fail where the orbit family folds (continued ones
+        # converge there at ~0.0263-0.0266, 10 % below this grid's 0.0292)
         ax.set_title(rf"({tag}) $\beta = {d['beta']:g}$ m$^2$/s, N = 60: "
-                     rf"$\min\Gamma_c$ = {d['gamma_min']:.4f}", fontsize=9)
+                     rf"$\min\Gamma_c$ on a 7-point grid = {d['gamma_min']:.4f}", fontsize=9)
         ax.legend(fontsize=7)
     fig.suptitle("Nonlinear response of the periodic orbit at fractions of the onset",
                  fontsize=10)

@@ -21,10 +21,11 @@ from scipy.linalg.lapack import zgtsv as _zgtsv
 from shakenv.column import Column, ParameterTypeError, check_bool, real_array, show
 from shakenv.models.closed_form import ClosedFormModel
 
-#: Most frequencies one call answers: one tridiagonal solve each, ~8 us at N = 60, so
-#: ~8 s at the cap on this project's 2-core machine (10^7 had taken ~10 min and, before
-#: only W_N was kept, allocated the full (count, N + 1) response).
-MAX_FREQUENCIES = 1_000_000
+#: Most frequencies one call answers (``check_omega``, also the continuum theory's scans,
+#: whose chunks reach 2^20 points): one tridiagonal solve each, ~8 us at N = 60, so ~80 s
+#: at the cap on this project's 2-core machine (~10 min before the zgtsv rows, and only
+#: W_N is kept unless ``full``).
+MAX_FREQUENCIES = 10_000_000
 #: Most complex values of a ``full=True`` response (count x (N + 1)): 0.8 GB.
 MAX_RESPONSE_VALUES = 50_000_000
 #: Frequencies whose rows are built at once (N x _CHUNK complex values per diagonal).

@@ -620,10 +620,14 @@ def onset_minimum(column: Column, omega_range: tuple[float, float] = (5.0, 500.0
         i = int(np.searchsorted(om, best))
         lo, hi = om[max(i - 1, 0)], om[min(i + 1, om.size - 1)]
         if hi > lo:
+            # an unconverged onset is inf in the points but a finite penalty for the
+            # minimiser: inf - inf in its parabolic steps made NaNs and numpy warnings
+            cap = 2.0 * max(v for v in points.values() if math.isfinite(v))
+
             def f(x: float) -> float:
                 w = math.exp(x)
                 points[w] = onset(w)
-                return points[w]
+                return min(points[w], cap)
 
             minimize_scalar(f, bounds=(math.log(lo), math.log(hi)), method="bounded",
                             options={"xatol": max(rtol, 1e-8)})
