@@ -45,7 +45,7 @@ __all__ = ["EpisodeScore", "MinimumGrid", "SimulatedMinimum", "Summary", "aggreg
 
 DEFAULT_CACHE_DIR = Path("out") / "cache"
 WITHIN = 0.05  # "within 5 % of the true minimum"
-_CACHE_VERSION = 9  # bump when the way the minimum is computed changes (3: time-domain
+_CACHE_VERSION = 10  # bump when the way the minimum is computed changes (3: time-domain
 # fallback where the periodic onset does not converge; 4: that search checks both bracket
 # ends against its step and a jump of its margin against a slow ramp, and the periodic
 # levels carry no rate from an unresolved level; 5: no level carries a rate, and a
@@ -55,7 +55,9 @@ _CACHE_VERSION = 9  # bump when the way the minimum is computed changes (3: time
 # minimum, reopens its bracket and scales an open start down, so onsets that failed (and
 # went to the time domain) may now come from the periodic model; 9: a periodic level
 # that closes on a fold no longer judges the others, and the time-domain search tightens
-# its runs where the margin falls slowly, so fallback onsets may move)
+# its runs where the margin falls slowly, so fallback onsets may move; 10: the theory's
+# response minimum, around which the grid is laid, is refined in two offset passes: its
+# frequency moves by ~1e-7 rad/s on ordinary columns and more at beta <~ 1e-5 m²/s)
 #: the periodic model's minimum skips grid frequencies below this times w_1
 LOWEST_PERIODIC_RATIO = 0.25
 
