@@ -157,13 +157,14 @@ def train(algo: str, *, out_dir: str | Path, timesteps: int | None = None,
     if torch_threads:
         torch.set_num_threads(int(torch_threads))
     previous: dict[str, Any] = {}
-    if not resume and _latest(out) is not None:
+    saved = _latest(out)
+    if not resume and saved is not None:
         # a second run into the same folder would leave the first one's checkpoints and
         # evaluations beside its own model, and a later --resume would pick the first's
         raise ValueError(f"--out {out} already holds a training run (a model or "
                          "checkpoints); continue it with --resume, or train into a new "
                          "folder")
-    latest = _latest(out) if resume else None
+    latest = saved if resume else None
     if resume and latest is None:
         raise ValueError(f"--resume: nothing to resume in {out} (no checkpoint, no model)")
     if resume and (out / CONFIG_NAME).is_file():
