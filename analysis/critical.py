@@ -31,7 +31,14 @@ from scipy.optimize import brentq
 from analysis.machine import available_cores
 from analysis.progress import progress_bar
 from shakenv import Column, Drive, linear_response
-from shakenv.column import ParameterTypeError, check_bool, check_int, check_positive, show
+from shakenv.column import (
+    check_bool,
+    check_instance,
+    check_int,
+    check_positive,
+    check_rtol,
+    show,
+)
 from shakenv.models import MODELS, Model, get_model
 from shakenv.models.base import Answer, check_criterion
 from shakenv.models.bounds import hertz_deviation as _hertz_deviation  # noqa: F401
@@ -805,15 +812,8 @@ def _from_threshold(thr, t0: float, max_gamma: float) -> CriticalResult:
 def _check_search_arguments(column, rtol, criterion, search, max_gamma,
                             check_discretisation) -> tuple[float, float]:
     """The checks ``critical_froude`` and ``critical_curve`` share; (rtol, max_gamma)."""
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
-    try:
-        rtol = check_positive("rtol", rtol)
-    except ValueError as err:
-        raise ValueError(f"rtol must lie in [{MIN_RTOL:g}, 1), got {show(rtol)}") from err
-    if not MIN_RTOL <= rtol < 1:
-        raise ValueError(f"rtol must lie in [{MIN_RTOL:g}, 1), got {show(rtol)}")
+    check_instance("column", column, Column)
+    rtol = check_rtol(rtol)
     check_criterion(criterion)
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
@@ -922,11 +922,6 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
         res = replace(res, message=f"{why}; {res.message}")
     return res
 
-
-#: the smallest rtol of a critical search: the periodic model's floor (a time-domain
-#: margin is not resolved that finely either, and its runs' amplitudes would differ in
-#: their last bits)
-MIN_RTOL = 1e-12
 
 #: the keyword arguments of ``critical_froude`` that ``critical_curve`` passes on
 _CURVE_KEYWORDS = ("rtol", "criterion", "model", "search", "max_gamma", "bracket",

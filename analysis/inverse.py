@@ -85,7 +85,7 @@ from scipy import stats
 from scipy.optimize import least_squares
 
 from shakenv import Column
-from shakenv.column import check_bool, check_finite, check_int, show
+from shakenv.column import check_bool, check_finite, check_instance, check_int, show
 from shakenv.models.base import check_criterion
 from shakenv.models.bounds import linear_threshold
 from shakenv.models.continuum import inverse_response as continuum_inverse_response
@@ -1172,8 +1172,7 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
         no onset at the start.
     """
     t0 = time.perf_counter()
-    if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    check_instance("column", column, Column)
     criterion = check_criterion(criterion)
     if not isinstance(model, str) or model not in FIT_MODELS:
         raise ValueError(f"model must be one of {', '.join(map(repr, FIT_MODELS))} for a fit "

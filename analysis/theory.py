@@ -49,7 +49,7 @@ import numpy as np
 import scipy.optimize as so
 import scipy.special as sp
 
-from shakenv.column import Column
+from shakenv.column import Column, check_instance
 from shakenv.models.continuum import abs_scaled_bessel
 from shakenv.models.continuum import inverse_response as _continuum_inverse_response
 from shakenv.models.linear import check_omega
@@ -124,8 +124,7 @@ class _Scene:
 
 
 def _scene(column: Column) -> _Scene:
-    if not isinstance(column, Column):
-        raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+    check_instance("column", column, Column)
     ell = column.length_scale
     return _Scene(column=column, a=1.44 * ell * ell, b=1.5 * column.kappa, beta=column.beta)
 

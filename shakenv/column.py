@@ -109,6 +109,31 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False, unit: s
     return x
 
 
+def check_instance(name: str, value, cls: type):
+    """Return ``value`` if it is a ``cls`` (a shakenv class); raise ``ParameterTypeError``
+    (a TypeError and a ValueError) naming ``name`` otherwise."""
+    if not isinstance(value, cls):
+        raise ParameterTypeError(f"{name} must be a shakenv.{cls.__name__}, got "
+                                 f"{type(value).__name__}")
+    return value
+
+
+#: the smallest relative tolerance of an onset (the periodic model's floor: its truncation
+#: estimate is not resolved below; a time-domain margin is not either)
+MIN_RTOL = 1e-12
+
+
+def check_rtol(rtol, name: str = "rtol") -> float:
+    """``rtol`` as a float in [MIN_RTOL, 1); ValueError naming the range otherwise."""
+    try:
+        x = check_positive(name, rtol)
+    except ValueError as err:
+        raise ValueError(f"{name} must lie in [{MIN_RTOL:g}, 1), got {show(rtol)}") from err
+    if not MIN_RTOL <= x < 1.0:
+        raise ValueError(f"{name} must lie in [{MIN_RTOL:g}, 1), got {show(rtol)}")
+    return x
+
+
 def check_bool(name: str, value) -> bool:
     """Return ``bool(value)`` for True or False (numpy's too); raise naming ``name`` for
     anything else ("yes", 1, None: a flag is never guessed from a truthy value)."""

@@ -30,6 +30,7 @@ from shakenv.column import (
     Column,
     ParameterTypeError,
     check_bool,
+    check_instance,
     check_int,
     check_positive,
     show,
@@ -337,8 +338,8 @@ class BeadColumnEnv(gym.Env):
         if column is not None and column_distribution is not None:
             raise ValueError("pass either column= (a fixed column) or column_distribution= "
                              "(a column drawn per episode), not both")
-        if column is not None and not isinstance(column, Column):
-            raise ValueError(f"column must be a shakenv.Column, got {type(column).__name__}")
+        if column is not None:
+            check_instance("column", column, Column)
         if column_distribution is True:
             column_distribution = ColumnDistribution()
         elif isinstance(column_distribution, dict):
@@ -443,9 +444,7 @@ class BeadColumnEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: 'column'")
         col = options.get("column")
         if col is not None:
-            if not isinstance(col, Column):
-                raise ValueError(f"options['column'] must be a shakenv.Column, "
-                                 f"got {type(col).__name__}")
+            check_instance("options['column']", col, Column)
         elif self.column_distribution is not None:
             col = self.column_distribution.sample(self.np_random)
         else:

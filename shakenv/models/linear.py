@@ -18,7 +18,14 @@ import numpy as np
 from scipy.linalg import eigh_tridiagonal
 from scipy.linalg.lapack import zgtsv as _zgtsv
 
-from shakenv.column import Column, ParameterTypeError, check_bool, real_array, show
+from shakenv.column import (
+    Column,
+    ParameterTypeError,
+    check_bool,
+    check_instance,
+    real_array,
+    show,
+)
 from shakenv.models.closed_form import ClosedFormModel
 
 #: Most frequencies one call answers (``check_omega``, also the continuum theory's scans,
@@ -151,9 +158,7 @@ def eigenfrequencies(column: Column, which: str = "all") -> np.ndarray:
         O(N) each), shape (2,) (shape (1,) for N = 1), or those with indices i..j of the
         increasing order (bisection), shape (j - i + 1,) (clipped to N).
     """
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
+    check_instance("column", column, Column)
     pair = isinstance(which, tuple) and len(which) == 2 and all(
         isinstance(i, int) and not isinstance(i, bool) for i in which) and \
         0 <= which[0] <= which[1]

@@ -48,7 +48,14 @@ from typing import Any
 
 import numpy as np
 
-from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
+from shakenv.column import (
+    Column,
+    ParameterTypeError,
+    check_instance,
+    check_int,
+    check_positive,
+    show,
+)
 from shakenv.drive import Drive
 from shakenv.models import Model, get_model
 from shakenv.models.base import check_criterion
@@ -66,10 +73,7 @@ class OracleError(RuntimeError):
 
 # --------------------------------------------------------------------------- helpers
 def _check_column(column) -> Column:
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
-    return column
+    return check_instance("column", column, Column)
 
 
 def _tol(name: str, value) -> float:
@@ -447,8 +451,7 @@ def assert_margin_close(actual, column: Column, drive: Drive, *, model: Any = "p
         A bad argument, or a scene the model does not support.
     """
     column = _check_column(column)
-    if not isinstance(drive, Drive):
-        raise ParameterTypeError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
+    check_instance("drive", drive, Drive)
     check_criterion(criterion)
     atol, rtol = _tol("atol", atol), _tol("rtol", rtol)
     attr = f"margin_{criterion}"

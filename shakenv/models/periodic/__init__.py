@@ -14,7 +14,7 @@ from concurrent.futures import as_completed
 
 import numpy as np
 
-from shakenv.column import Column, check_bool
+from shakenv.column import Column, check_bool, check_rtol
 from shakenv.drive import Drive
 from shakenv.models.base import Answer, Model, Threshold, check_criterion, fork_pool
 from shakenv.models.linear import linear_response
@@ -23,7 +23,6 @@ from shakenv.models.periodic.orbit import (
     MAX_HARMONICS,
     MAX_WORKSPACE,
     check_harmonics,
-    check_rtol,
     default_harmonics,
     elimination_flops,
     lowest_frequency,

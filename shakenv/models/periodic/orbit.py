@@ -29,7 +29,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from shakenv.column import Column, ParameterTypeError, check_bool, check_positive
+from shakenv.column import (
+    Column,
+    check_bool,
+    check_instance,
+    check_positive,
+    check_rtol,
+)
 from shakenv.drive import Drive
 from shakenv.models.linear import eigenfrequencies, linear_response, modal_decay_rates
 from shakenv.models.periodic import kernels as PK
@@ -851,17 +857,6 @@ def check_harmonics(harmonics) -> int | str:
     return harmonics if isinstance(harmonics, str) else int(harmonics)
 
 
-def check_rtol(rtol) -> float:
-    """rtol as a float in [1e-12, 1), else ValueError naming the range."""
-    try:
-        rtol = check_positive("rtol", rtol)
-    except ValueError as err:
-        raise ValueError(f"rtol must lie in [1e-12, 1), got {rtol!r}") from err
-    if not 1e-12 <= rtol < 1.0:
-        raise ValueError(f"rtol must lie in [1e-12, 1), got {rtol!r}")
-    return rtol
-
-
 def lowest_supported_omega(column: Column) -> float:
     """Lowest drive frequency (rad/s) for which harmonics="auto" starts within
     ``MAX_HARMONICS``: 2 w_1 / MAX_HARMONICS."""
@@ -975,12 +970,8 @@ def periodic_orbit(column: Column, drive: Drive, *, rtol: float = 1e-6,
         force criterion has fired; the physical column is not on this orbit).
     """
     wall0 = time.perf_counter()
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
-    if not isinstance(drive, Drive):
-        raise ParameterTypeError(f"drive must be a shakenv.Drive, got "
-                                 f"{type(drive).__name__}")
+    check_instance("column", column, Column)
+    check_instance("drive", drive, Drive)
     if not drive.amplitude > 0:
         raise ValueError(f"drive.amplitude must be > 0 m for a periodic orbit, got "
                          f"{drive.amplitude!r} (at A0 = 0 the orbit is the static column)")
@@ -1590,9 +1581,7 @@ def onset_orbit(column: Column, omega: float, *, rtol: float = 1e-6,
         why); never an exception for a scene within the checked ranges.
     """
     wall0 = time.perf_counter()
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
+    check_instance("column", column, Column)
     omega = check_positive("omega", omega, unit="rad/s")
     rtol = check_rtol(rtol)
     harmonics = check_harmonics(harmonics)
@@ -1893,9 +1882,7 @@ def orbit_branch(column: Column, *, omega: float | None = None, gamma: float | N
     if (omega is None) == (gamma is None):
         raise ValueError("give exactly one of omega= (continue in the amplitude) and "
                          "gamma= (continue in the frequency)")
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
+    check_instance("column", column, Column)
     start = check_positive("start", start)
     stop = check_positive("stop", stop)
     harmonics = check_harmonics(harmonics)

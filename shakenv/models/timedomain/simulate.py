@@ -16,7 +16,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from shakenv.column import Column, ParameterTypeError, check_int, check_positive, show
+from shakenv.column import (
+    Column,
+    ParameterTypeError,
+    check_instance,
+    check_int,
+    check_positive,
+    show,
+)
 from shakenv.drive import Drive
 from shakenv.models.linear import eigenfrequencies, linear_response, slowest_decay_rate
 from shakenv.models.timedomain import kernels as K
@@ -257,9 +264,7 @@ def stability_limits(column: Column) -> dict[str, float]:
     ``verlet`` needs dt below both, ``imex`` only below the elastic one. Large amplitudes
     stiffen the contacts (s ~ xi^{1/2}); the run monitors the actual ratios.
     """
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
+    check_instance("column", column, Column)
     om_max, lam_max, _, _ = _column_limits(column)
     return {"elastic": 2.0 / om_max, "damping": 1.0 / lam_max if lam_max > 0 else math.inf}
 
@@ -325,11 +330,8 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
                     margin_tol: float = DEFAULT_MARGIN_TOL,
                     state: tuple[np.ndarray, np.ndarray] | None = None) -> SimPlan:
     """Validate the options and plan a run (see ``simulate`` for the parameters)."""
-    if not isinstance(column, Column):
-        raise ParameterTypeError(f"column must be a shakenv.Column, got "
-                                 f"{type(column).__name__}")
-    if not isinstance(drive, Drive):
-        raise ParameterTypeError(f"drive must be a shakenv.Drive, got {type(drive).__name__}")
+    check_instance("column", column, Column)
+    check_instance("drive", drive, Drive)
     o = check_options(dict(periods=periods, method=method, dt=dt, criterion=criterion,
                            start=start, record=record, transient=transient,
                            max_bead_steps=max_bead_steps, margin_tol=margin_tol))
