@@ -146,6 +146,44 @@ def test_jacobian_matches_finite_differences_and_block_solve_inverts_it():
     assert np.max(np.abs(jx - rhs[0])) < 1e-9 * np.max(np.abs(rhs[0]))
 
 
+@pytest.mark.parametrize("single", [False, True])
+def test_kept_x_blocks_back_substitute_like_the_lu_factors(monkeypatch, single):
+    # oracle: the same solves with X_STORE_MAX = 0 (the X_j applied as B_j^{-1} G_j from
+    # the LU factors, the path of large N M²) and the exact Jacobian (PK.jvp). The two
+    # paths round differently (one product against a product with D and two triangular
+    # solves), so they agree to the elimination's rounding, cond(J) ~ 1e5 x 1e-16
+    from shakenv.models.periodic import orbit as O
+
+    col = Column.paper(12)
+    m = 21
+    amp = 0.2 * col.gravity / 100.0**2
+    w = O._linear_guess(col, 100.0, amp, m)
+    w = w + 1e-3 * np.abs(w).max() * np.random.default_rng(4).standard_normal(w.shape)
+    rhs = np.random.default_rng(5).standard_normal((2, col.n_beads, m))
+    monkeypatch.setattr(O, "SINGLE_FROM", m if single else 10**9)
+    results = []
+    for limit in (O.X_STORE_MAX, 0):
+        monkeypatch.setattr(O, "X_STORE_MAX", limit)
+        s = O._Solver(col, 100.0, m)
+        assert s.x_store.shape[0] == (col.n_beads if limit else 0)
+        assert s.state(w, amp) > 0
+        s.solve2(fresh=True)
+        fresh = s.sol.copy()
+        for nr in (1, 2):  # chord solves with one and with two right-hand sides
+            out = np.empty_like(rhs[:nr])
+            s.solve_rhs(rhs[:nr], np.empty_like(out), out, fresh=False)
+            results.append(out)
+        results.append(fresh)
+        jx = np.empty((s.n, m))
+        for x, b in ((fresh[0], s.res), (results[-2][0], rhs[0]), (results[-3][0], rhs[0])):
+            PK.jvp(np.ascontiguousarray(x), s.a0, s.b0, s.dt_mat, s.l_mat, jx)
+            # single-precision chord factors leave ~1e-7 (their rounding, not refined)
+            assert np.max(np.abs(jx - b)) < (1e-5 if single else 1e-9) * np.max(np.abs(b))
+    kept, lu = results[:3], results[3:]
+    for a, b in zip(kept, lu, strict=True):
+        assert np.max(np.abs(a - b)) <= (1e-6 if single else 1e-11) * np.max(np.abs(b))
+
+
 # ------------------------------------------------------------------ the orbit
 @pytest.mark.parametrize("omega", [30.0, 120.0, 300.0])
 @pytest.mark.parametrize("beta", [10.0, 127.0, 1000.0])

@@ -31,10 +31,11 @@ b_k = dF_k/d delta_k' = D_k (1+e)^{1/2}. Bead j couples only to j - 1 and j + 1:
 a block-tridiagonal matrix, eliminated here from the top bead down (``factor_solve``:
 p_j = X_j p_{j-1} + y_j), O(N M³) flops, exact. The right-hand sides (the Newton residual
 and the sensitivity to the amplitude, for the bordered onset solve) ride along in the
-same sweep. The LU factors of the pivot blocks B_j are kept (N M² floats, what the X_j
-took before), so that the same Jacobian solves further right-hand sides in O(N M²)
-(``forward_solve`` + ``back_substitute``): the chord steps of ``shakenv.models.periodic.orbit``'s
-Newton iterations.
+same sweep. The LU factors of the pivot blocks B_j are kept (N M² floats), and, where
+the caller gives room, the X_j too (another N M²), so that the same Jacobian solves
+further right-hand sides in O(N M²) (``forward_solve`` + ``back_substitute_x``, or
+``back_substitute`` from the LU factors alone): the chord steps of
+``shakenv.models.periodic.orbit``'s Newton iterations.
 """
 
 from __future__ import annotations
@@ -182,7 +183,7 @@ def _lu_solve(lu, piv, x):
 
 
 @njit(cache=True)
-def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
+def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store, x_store):
     """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS,
     keeping the factors of each pivot block for later right-hand sides.
 
@@ -196,8 +197,11 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
         R right-hand sides.
     lu_store : (N, M, M), piv_store : (N, M) LAPACK integers, y_store : (R, N, M)
         Outputs: the LU factors of B_j (column-major, LAPACK's layout) and the y_j of
-        p_j = X_j p_{j-1} + y_j (p_0 = 0), X_j = B_j^{-1} G_j (used and dropped on the
-        way: ``back_substitute`` applies X_j as B_j^{-1} G_j).
+        p_j = X_j p_{j-1} + y_j (p_0 = 0), X_j = B_j^{-1} G_j.
+    x_store : (N, M, M) or (0, M, M)
+        Output: X_j^T in lu_store's precision, for ``back_substitute_x`` (one product
+        per bead instead of a product with D and two triangular solves); an empty
+        array drops the X_j on the way (``back_substitute`` applies X_j as B_j^{-1} G_j).
 
     Returns 0, or LAPACK's info of the first singular pivot block (then nothing after it
     is valid).
@@ -209,7 +213,8 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
     # refines the solutions: ``_Solver.solve_rhs``)
     dt_w = dt_t.astype(lu_store.dtype)
     rt = np.empty((m + nr, m), lu_store.dtype)  # column-major (M, M + R): [G_j | rhs_j]
-    xt = np.empty((m, m), lu_store.dtype)  # X_{j+1}^T
+    xt_own = np.empty((m, m), lu_store.dtype)  # X_{j+1}^T where x_store has no room
+    xt = xt_own
     dxt = np.empty((m, m), lu_store.dtype)  # (omega D X_{j+1})^T = X^T (omega D)^T
     gy = np.empty(m)
     for j in range(n - 1, -1, -1):
@@ -246,6 +251,8 @@ def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store):
         info = _gesv(bt, piv, rt, m, m + nr)
         if info != 0:
             return info
+        # X_j^T, for the next bead's pivot block (and kept where x_store has room)
+        xt = x_store[j] if x_store.shape[0] == n else xt_own
         xt[:, :] = rt[:m]
         for r in range(nr):
             y_store[r, j] = rt[m + r]
@@ -259,23 +266,61 @@ def _matvec(mat, v, out):
 
 
 @njit(cache=True)
+def _lu_solve_all(lu, piv, ys, j):
+    """``_lu_solve`` of every right-hand side ys[r, j] (ys: (R, N, M)) in one pass over
+    the factors: each column of L and U is read once for all of them, and their
+    independent updates interleave (1.3-2x faster than one at a time at M = 17-97; the
+    same arithmetic for each side)."""
+    nr = ys.shape[0]
+    m = lu.shape[0]
+    for i in range(m):
+        p = piv[i] - 1
+        if p != i:
+            for r in range(nr):
+                ys[r, j, i], ys[r, j, p] = ys[r, j, p], ys[r, j, i]
+    for k in range(m):
+        col = lu[k]
+        for r in range(nr):
+            x = ys[r, j]
+            xk = x[k]
+            if xk != 0.0:
+                for i in range(k + 1, m):
+                    x[i] -= col[i] * xk
+    for k in range(m - 1, -1, -1):
+        col = lu[k]
+        for r in range(nr):
+            x = ys[r, j]
+            x[k] /= col[k]
+            xk = x[k]
+            if xk != 0.0:
+                for i in range(k):
+                    x[i] -= col[i] * xk
+
+
+@njit(cache=True)
 def forward_solve(a, b, dt_mat, lu_store, piv_store, rhs, y_store):
     """The y_j of new right-hand sides with the factors that ``factor_solve`` kept (and
-    the a, b it was given): O(N M²) instead of O(N M³)."""
+    the a, b it was given): O(N M²) instead of O(N M³). The products with D are written
+    out (column by column of D^T, which vectorises; a BLAS call per bead cost as much as
+    its arithmetic at these sizes)."""
     nr, n, m = rhs.shape
-    gy = np.empty(m)
-    # bead outer, right-hand side inner: each pivot block's factors are read once for all
-    # of them (each right-hand side's arithmetic is the same as one at a time)
+    dt_t = np.ascontiguousarray(dt_mat.T)
     for j in range(n - 1, -1, -1):
         for r in range(nr):
             v = y_store[r, j]
             v[:] = rhs[r, j]
             if j + 1 < n:
                 yn = y_store[r, j + 1]
-                _matvec(dt_mat, yn, gy)
+                aj = a[j + 1]
+                bj = b[j + 1]
                 for i in range(m):
-                    v[i] += a[j + 1, i] * yn[i] + b[j + 1, i] * gy[i]
-            _lu_solve(lu_store[j], piv_store[j], v)
+                    v[i] += aj[i] * yn[i]
+                for c in range(m):
+                    yc = yn[c]
+                    col = dt_t[c]
+                    for i in range(m):
+                        v[i] += bj[i] * col[i] * yc
+        _lu_solve_all(lu_store[j], piv_store[j], y_store, j)
 
 
 @njit(cache=True)
@@ -623,6 +668,27 @@ def propagate_tangent(a_s1, f1, a_s2, f2, h, p, v):
             zp[j] = p[j] + c21 * (p1[j] - p[j])
             zv[j] = v[j] + c21 * (v1[j] - v[j])
         _stage(n, gh, a_s2[s], off2[s], cp2[s], ib2[s], zp, zv, p, v, rhs, tmp)
+
+
+@njit(cache=True)
+def back_substitute_x(x_store, y_store, out):
+    """``back_substitute`` with the X_j^T that ``factor_solve`` kept: p_1 = y_1,
+    p_j = X_j p_{j-1} + y_j, one M x M product per bead and right-hand side (7x faster
+    than the triangular solves at M = 17-97, N = 60); out is (R, N, M)."""
+    nr, n, m = y_store.shape
+    for r in range(nr):
+        out[r, 0] = y_store[r, 0]
+    for j in range(1, n):
+        xt = x_store[j]
+        for r in range(nr):
+            p = out[r, j - 1]
+            g = out[r, j]
+            g[:] = y_store[r, j]
+            for c in range(m):
+                pc = p[c]
+                row = xt[c]
+                for i in range(m):
+                    g[i] += row[i] * pc
 
 
 # --------------------------------------------------------------------------- checks

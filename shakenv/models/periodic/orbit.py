@@ -72,6 +72,11 @@ SINGLE_FROM = 129
 #: REFINE_STEPS
 REFINE_TOL = 1e-10
 REFINE_STEPS = 6
+#: the elimination keeps each X_j = B_j^{-1} G_j (N M² more numbers, in the pivot blocks'
+#: precision) while N M² is at most this, so that each back substitution is one product
+#: per bead (``PK.back_substitute_x``); above it (large N and H) the X_j are applied as
+#: B_j^{-1} G_j from the LU factors, in half the memory
+X_STORE_MAX = 5e7
 
 
 # --------------------------------------------------------------------------- threads
@@ -189,7 +194,9 @@ def elimination_flops(n: int, m: int) -> float:
 def chord_flops(n: int, m: int) -> float:
     """Flops of one solve with a kept factorisation (``PK.forward_solve`` +
     ``back_substitute``) for two right-hand sides: per bead and side two triangular
-    solves (2 M²) and two products with D (4 M²), ~12 N M² in all."""
+    solves (2 M²) and two products with D (4 M²), ~12 N M² in all. The budget's unit,
+    whichever back substitution runs (with the kept X_j it is one product, 2 M², per
+    bead and side: the budgets keep the meaning they were set with)."""
     return 12.0 * n * float(m) ** 2
 
 
@@ -244,6 +251,7 @@ class _Solver:
         # ~2x faster there), their solutions refined against the exact Jacobian
         self.single = m >= SINGLE_FROM
         self.lu_store = np.empty((n, m, m), np.float32 if self.single else np.float64)
+        self.x_store = self._x_store()
         self.piv_store = np.empty((n, m), dtype=PK.LAPACK_INT)
         self.a0 = np.empty(shape)  # the coefficients of the kept factorisation
         self.b0 = np.empty(shape)
@@ -254,6 +262,11 @@ class _Solver:
         self.factorizations = 0
         self.reached: tuple | None = None  # set by a failed _continue
         self.chord_solves = 0
+
+    def _x_store(self) -> np.ndarray:
+        """Room for the X_j^T of ``PK.factor_solve`` (empty above X_STORE_MAX)."""
+        kept = self.n * self.m * self.m <= X_STORE_MAX
+        return np.empty((self.n if kept else 0, self.m, self.m), self.lu_store.dtype)
 
     def state(self, w: np.ndarray, amp: float) -> float:
         """Forces and residual at (w, amp); returns min(1 + e), the orbit exists if > 0."""
@@ -288,7 +301,7 @@ class _Solver:
             self.a0[:] = self.a
             self.b0[:] = self.b
             info = PK.factor_solve(self.a0, self.b0, self.dt_mat, self.l_mat, rhs,
-                                   self.lu_store, self.piv_store, y_store)
+                                   self.lu_store, self.piv_store, y_store, self.x_store)
             self.factorizations += 1
             self.factored = info == 0
             if info != 0:
@@ -302,13 +315,21 @@ class _Solver:
                              rhs, y_store)
             self.chord_solves += 1
             refine = False  # a chord step: its contraction test judges the frozen factors
-        PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
-                           y_store, out)
+        self._back_substitute(y_store, out)
         if refine and not self._refine(rhs, out):
             # the single-precision factors do not contract here: double from now on
             self.single = False
             self.lu_store = np.empty(self.lu_store.shape)
+            self.x_store = self._x_store()
             self.solve_rhs(rhs, y_store, out, fresh=True)
+
+    def _back_substitute(self, y_store: np.ndarray, out: np.ndarray) -> None:
+        """out = the p_j from the y_j of the kept factorisation."""
+        if self.x_store.shape[0]:
+            PK.back_substitute_x(self.x_store, y_store, out)
+        else:
+            PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store,
+                               self.piv_store, y_store, out)
 
     def _refine(self, rhs: np.ndarray, out: np.ndarray) -> bool:
         """Iterative refinement of out ~ J^{-1} rhs (single-precision factors of this J)
@@ -327,8 +348,7 @@ class _Solver:
                 res[r] = rhs[r] - jx
             PK.forward_solve(self.a0, self.b0, self.dt_mat, self.lu_store, self.piv_store,
                              res, y)
-            PK.back_substitute(self.a0, self.b0, self.dt_mat, self.lu_store,
-                               self.piv_store, y, dx)
+            self._back_substitute(y, dx)
             out += dx
             rel = max(float(np.max(np.abs(dx[r]))) / max(float(np.max(np.abs(out[r]))),
                                                          1e-300)
