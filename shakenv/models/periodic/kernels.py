@@ -542,36 +542,72 @@ def _apply_chain(n, kk, x, out):
 
 
 @njit(cache=True)
-def tangent_coefficients(delta, xi_static, load, damp_static, omega, steps, shift, floor):
-    """a_k, b_k of the tangent dynamics at tau_s = 2 pi (s + shift) / steps, (steps, N).
-
-    delta (N, M) are the contact overlaps on the collocation samples; between them they
-    are the trigonometric interpolant (and d delta / dt its derivative). 1 + e is floored
-    at ``floor`` (> 0): on the interpolant it can dip below its smallest sample, even
-    below zero where the top overlap nearly vanishes, where sqrt(1 + e) -> 0 would make a
-    overflow and the tangent solve divide by zero.
-    """
+def overlap_coefficients(delta):
+    """The trigonometric interpolants of every contact's overlap samples delta (N, M):
+    (c0 (N,), cr (N, H), ci (N, H)) with delta_k(tau) = c0_k + sum_h cr_kh cos(h tau)
+    - ci_kh sin(h tau), h = 1..H (2 Re and 2 Im of ``trig_coefficients``' c_h), from two
+    products with the M x (H + 1) cosine and sine tables (one BLAS call each instead of
+    N transforms)."""
     n, m = delta.shape
     hmax = (m - 1) // 2
-    cs = np.empty((hmax, steps))
-    sn = np.empty((hmax, steps))
-    for s in range(steps):
-        tau = 2.0 * math.pi * (s + shift) / steps
-        for h in range(hmax):
-            cs[h, s] = math.cos((h + 1) * tau)
-            sn[h, s] = math.sin((h + 1) * tau)
-    # delta(tau) = c_0 + 2 Re sum_h c_h e^{i h tau}, its tau-derivative 2 Re sum i h c_h ...
+    cw = np.empty(m)  # the M roots of unity; entry (i, h) of the tables is root h i mod M
+    sw = np.empty(m)
+    for k in range(m):
+        ph = 2.0 * math.pi * k / m
+        cw[k] = math.cos(ph)
+        sw[k] = math.sin(ph)
+    ct = np.empty((m, hmax + 1))
+    st = np.empty((m, hmax + 1))
+    for i in range(m):
+        for h in range(hmax + 1):
+            k = (h * i) % m
+            ct[i, h] = cw[k]
+            st[i, h] = sw[k]
+    cc = delta @ ct
+    ss = delta @ st
     c0 = np.empty(n)
     cr = np.empty((n, hmax))
     ci = np.empty((n, hmax))
+    for k in range(n):
+        c0[k] = cc[k, 0] / m
+        for h in range(hmax):
+            cr[k, h] = 2.0 * cc[k, h + 1] / m
+            ci[k, h] = -2.0 * ss[k, h + 1] / m
+    return c0, cr, ci
+
+
+@njit(cache=True)
+def tangent_coefficients(c0, cr, ci, xi_static, load, damp_static, omega, steps, shift,
+                         floor):
+    """a_k, b_k of the tangent dynamics at tau_s = 2 pi (s + shift) / steps, (steps, N).
+
+    c0, cr, ci are the contact overlaps' trigonometric interpolants
+    (``overlap_coefficients`` of their collocation samples; the two stage times of a step
+    share them): between the samples the overlap is the interpolant, d delta / dt its
+    derivative. 1 + e is floored at ``floor`` (> 0): on the interpolant it can dip below
+    its smallest sample, even below zero where the top overlap nearly vanishes, where
+    sqrt(1 + e) -> 0 would make a overflow and the tangent solve divide by zero.
+    """
+    n, hmax = cr.shape
+    cs = np.empty((hmax, steps))
+    sn = np.empty((hmax, steps))
+    for s in range(steps):
+        # e^{i h tau} by repeated rotation (rounding grows ~h eps: 1.2e-13 at H = 200,
+        # far below what the tangent coefficients need), 2 instead of 2 H cos/sin calls
+        tau = 2.0 * math.pi * (s + shift) / steps
+        c1 = math.cos(tau)
+        s1 = math.sin(tau)
+        c = c1
+        sv = s1
+        for h in range(hmax):
+            cs[h, s] = c
+            sn[h, s] = sv
+            c, sv = c * c1 - sv * s1, sv * c1 + c * s1
+    # delta(tau) = c_0 + 2 Re sum_h c_h e^{i h tau}, its tau-derivative 2 Re sum i h c_h ...
     hr = np.empty((n, hmax))
     hi = np.empty((n, hmax))
     for k in range(n):
-        c = trig_coefficients(np.ascontiguousarray(delta[k]))
-        c0[k] = c[0].real
         for h in range(hmax):
-            cr[k, h] = 2.0 * c[h + 1].real
-            ci[k, h] = 2.0 * c[h + 1].imag
             hr[k, h] = (h + 1) * omega * cr[k, h]
             hi[k, h] = (h + 1) * omega * ci[k, h]
     d = cr @ cs - ci @ sn  # (N, steps)
@@ -592,9 +628,11 @@ def tangent_factors(a_s, b_s, h):
     """The implicit stage's chain matrices I + h C + h² K at every step, Thomas-factored
     once for all the vectors propagated through them (``propagate_tangent``).
 
-    Returns (off, cp, inv_beta), each (steps, N): the off-diagonal, the eliminated
-    super-diagonal and the reciprocal pivots of (I + h C(t_s) + h² K(t_s)), where
-    C = chain(b), K = chain(a) (``_apply_chain``)."""
+    Returns (low, cp, inv_beta), each (steps, N): the forward sweep's multipliers
+    low_j = off_{j-1} / beta_j (low_0 = 0), the eliminated super-diagonal and the
+    reciprocal pivots of (I + h C(t_s) + h² K(t_s)), where C = chain(b), K = chain(a)
+    (``_apply_chain``) and off its off-diagonal: the sweeps are then one multiply-add per
+    bead each (``_stage``)."""
     steps, n = a_s.shape
     off = np.zeros((steps, n))
     cp = np.zeros((steps, n))
@@ -617,19 +655,24 @@ def tangent_factors(a_s, b_s, h):
             inv_beta[s, j] = 1.0 / beta
             if j < n - 1:
                 cp[s, j] = off[s, j] / beta
+        for j in range(n - 1, 0, -1):
+            off[s, j] = off[s, j - 1] * inv_beta[s, j]
+        off[s, 0] = 0.0
     return off, cp, inv_beta
 
 
 @njit(cache=True)
-def _stage(n, h, kk, off, cp, inv_beta, zp, zv, p_out, v_out, rhs, tmp):
+def _stage(n, h, kk, low, cp, inv_beta, zp, zv, p_out, v_out, rhs, tmp):
     """Implicit stage Y = Z + h A(t) Y of p' = v, v' = -K p - C v:
     (I + h C + h² K) v = Zv - h K Zp (its chain factored: ``tangent_factors``),
     p = Zp + h v."""
     _apply_chain(n, kk, zp, tmp)
-    # forward elimination, then back substitution (Thomas)
-    rhs[0] = (zv[0] - h * tmp[0]) * inv_beta[0]
+    # Thomas: the scaled right-hand side (independent per bead), then the forward and
+    # back sweeps, each a chain of one multiply-add per bead
+    for j in range(n):
+        rhs[j] = (zv[j] - h * tmp[j]) * inv_beta[j]
     for j in range(1, n):
-        rhs[j] = (zv[j] - h * tmp[j] - off[j - 1] * rhs[j - 1]) * inv_beta[j]
+        rhs[j] -= low[j] * rhs[j - 1]
     v_out[n - 1] = rhs[n - 1]
     for j in range(n - 2, -1, -1):
         v_out[j] = rhs[j] - cp[j] * v_out[j + 1]
@@ -652,8 +695,8 @@ def propagate_tangent(a_s1, f1, a_s2, f2, h, p, v):
     g = 1.0 - 1.0 / math.sqrt(2.0)
     gh = g * h
     c21 = (1.0 - g) / g  # stage 2 takes (1 - g) h f(Y1) = c21 (Y1 - z)
-    off1, cp1, ib1 = f1
-    off2, cp2, ib2 = f2
+    low1, cp1, ib1 = f1
+    low2, cp2, ib2 = f2
     rhs = np.empty(n)
     tmp = np.empty(n)
     p1 = np.empty(n)
@@ -662,12 +705,12 @@ def propagate_tangent(a_s1, f1, a_s2, f2, h, p, v):
     zv = np.empty(n)
     for s in range(steps):
         # stage 1: Y1 = z + g h f(Y1)
-        _stage(n, gh, a_s1[s], off1[s], cp1[s], ib1[s], p, v, p1, v1, rhs, tmp)
+        _stage(n, gh, a_s1[s], low1[s], cp1[s], ib1[s], p, v, p1, v1, rhs, tmp)
         # stage 2: Y2 = z + (1-g) h f(Y1) + g h f(Y2), f(Y1) = (Y1 - z) / (g h)
         for j in range(n):
             zp[j] = p[j] + c21 * (p1[j] - p[j])
             zv[j] = v[j] + c21 * (v1[j] - v[j])
-        _stage(n, gh, a_s2[s], off2[s], cp2[s], ib2[s], zp, zv, p, v, rhs, tmp)
+        _stage(n, gh, a_s2[s], low2[s], cp2[s], ib2[s], zp, zv, p, v, rhs, tmp)
 
 
 @njit(cache=True)

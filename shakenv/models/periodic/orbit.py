@@ -1005,8 +1005,9 @@ def periodic_orbit(column: Column, drive: Drive, *, rtol: float = 1e-6,
 
 
 # --------------------------------------------------------------------------- Floquet
-def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
-    """a_k, b_k of the tangent dynamics at tau = 2 pi (i + shift) / steps, (steps, N)."""
+def _tangent_coefficients(sol: _Solution, steps: int, shifts: tuple[float, ...]):
+    """[(a_k, b_k)] of the tangent dynamics at tau = 2 pi (i + shift) / steps, each
+    (steps, N), for each shift (the overlaps' interpolants computed once)."""
     s = sol.solver
     s.state(sol.w, sol.amp)
     # Between the samples the trigonometric interpolant of the overlap can dip below its
@@ -1015,8 +1016,9 @@ def _tangent_coefficients(sol: _Solution, steps: int, shift: float):
     # There the Hertz coefficients are floored at half the smallest sampled overlap, not
     # at 0 (where sqrt(1 + e) -> 0 made a overflow and the tangent solve divide by zero).
     floor = max(0.5 * float(np.min(1.0 + s.delta / s.xi[:, None])), 1e-300)
-    return PK.tangent_coefficients(s.delta, s.xi, s.load, s.damp, s.omega, steps, shift,
-                                   floor)
+    coeffs = PK.overlap_coefficients(s.delta)
+    return [PK.tangent_coefficients(*coeffs, s.xi, s.load, s.damp, s.omega, steps, shift,
+                                    floor) for shift in shifts]
 
 
 #: an orbit is called stable when its largest Floquet multiplier is below 1 - this
@@ -1102,8 +1104,7 @@ def _floquet_at(sol: _Solution, steps: int) -> float:
     s = sol.solver
     n = s.n
     gam = 1.0 - 1.0 / math.sqrt(2.0)
-    a1, b1 = _tangent_coefficients(sol, steps, gam)
-    a2, b2 = _tangent_coefficients(sol, steps, 1.0)
+    (a1, b1), (a2, b2) = _tangent_coefficients(sol, steps, (gam, 1.0))
     h = 2.0 * math.pi / s.omega / steps
     # the stages' chain matrices factored once for every vector ARPACK propagates
     try:
