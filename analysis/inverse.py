@@ -104,6 +104,9 @@ JACOBIANS = ("implicit", "fd")
 #: Largest onset accepted in the data: ``critical_froude``'s default max_gamma (beyond it
 #: the column flies long before, and no model here answers).
 MAX_GAMMA = 20.0
+#: Smallest sigma accepted, relative to its onset: below the models' own precision (the
+#: periodic model's rtol floor is 1e-10), and the weighted residuals would overflow.
+MIN_RELATIVE_SIGMA = 1e-12
 #: Relative tolerance of the periodic onsets along the fit (their truncation error).
 DEFAULT_RTOL = 1e-4
 #: Central-difference step in ln p (closed forms, and the periodic model with jacobian="fd").
@@ -149,8 +152,9 @@ def check_data(omegas, gammas, sigma=None, *, n_params: int = 2,
     gammas : array_like
         Measured onsets Gamma_c = A0 w0² / g (dimensionless): finite, > 0, <= max_gamma.
     sigma : float, array_like or None
-        Standard errors of ``gammas`` (same units), finite and > 0; None: equal unknown
-        relative errors (then at least n_params + 1 points are needed).
+        Standard errors of ``gammas`` (same units), finite and at least
+        ``MIN_RELATIVE_SIGMA`` times their gamma; None: equal unknown relative errors
+        (then at least n_params + 1 points are needed).
     n_params : int
         Number of fitted parameters (the data need at least that many points).
     max_gamma : float
@@ -229,6 +233,12 @@ def check_data(omegas, gammas, sigma=None, *, n_params: int = 2,
             if not (math.isfinite(sg[i]) and sg[i] > 0):
                 raise ValueError(f"{_row(i, om[i], labels)}: sigma must be finite and > 0, "
                                  f"got {show(sg[i])}")
+            if sg[i] < MIN_RELATIVE_SIGMA * ga[i]:
+                raise ValueError(f"{_row(i, om[i], labels)}: sigma = {show(sg[i])} is below "
+                                 f"{MIN_RELATIVE_SIGMA:g} x gamma_c = "
+                                 f"{MIN_RELATIVE_SIGMA * ga[i]:.3g}: no model's onset is "
+                                 "known that well (the periodic model's rtol floor is 1e-10), "
+                                 "and the weighted residuals would overflow")
     return om, ga, sg
 
 
@@ -525,13 +535,21 @@ def _evaluator(model: str, base: Column, omegas, names, criterion, rtol, jacobia
             raise ValueError(f"criterion {criterion!r}: the periodic model answers the force "
                              "criterion only (the geometric onset is not a property of the "
                              "unclamped orbit); fit with criterion='force'")
-        from shakenv.models.periodic.orbit import lowest_supported_omega
+        from shakenv.models.periodic.orbit import (
+            highest_supported_omega,
+            lowest_supported_omega,
+        )
 
         lowest = lowest_supported_omega(base)
         if omegas[0] < lowest:
             raise ValueError(f"{_row(0, float(omegas[0]))}: below the periodic model's range "
                              f"(omega >= {lowest:.4g} rad/s for this column); use "
                              "model='continuum' or 'linear', or drop the row")
+        highest = highest_supported_omega(base)
+        if omegas[-1] > highest:
+            raise ValueError(f"{_row(omegas.size - 1, float(omegas[-1]))}: above the periodic "
+                             f"model's range (omega <= {highest:.4g} rad/s, where "
+                             "g / omega² stays a normal float); drop the row")
         return _Periodic(base, omegas, names, criterion, rtol, jacobian, stability)
     return _ClosedForm(base, omegas, names, criterion, model)
 
@@ -979,7 +997,9 @@ def _identifiability(names, jac_w, log_cov, omegas, column, flags=None, level_ci
             level = 2
             why.append(f"the data do not bound {name} from {' or '.join(sides)} (its "
                        f"{100 * level_ci:g} % profile interval reaches the search bound, a "
-                       f"factor {SEARCH_FACTOR:g} from the start)")
+                       f"factor {SEARCH_FACTOR:g} from the start"
+                       + (" or the smallest kappa a Column accepts" if name == "kappa"
+                          and "below" in sides else "") + ")")
     if not np.isfinite(cond):
         level = 2
         why.append("the Jacobian is singular")
@@ -1068,6 +1088,13 @@ def _estimate(ev: _Evaluator, ga, weights, x0, lb, ub, estimated: bool, names, r
     ok = _ls_ok(res)
     if not ok:
         msgs.append(f"least_squares: {res.message}")
+    if not np.all(np.isfinite(se)):
+        # no information on some parameter (the onsets do not move with it at these
+        # frequencies, or sigma swamps every change): the step test below would pass
+        # trivially and the estimate is only the start
+        ok = False
+        msgs.append("the linearised covariance is singular (an infinite stderr): the data "
+                    "do not determine the fitted parameters, the estimate is the start")
     if np.any(np.abs(gn) > 0.01 * se):
         ok = False
         msgs.append("a Gauss-Newton step from the estimate exceeds 1 % of a stderr")
@@ -1264,6 +1291,10 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
             ok = False
             msgs.append("the profile found a lower chi2 than the estimate's after "
                         f"{MAX_RESTARTS} restarts: the estimate is not the minimum")
+            # the profile stopped at the lower point: the parameters it had not reached
+            # have no interval
+            ends = list(ends) + [(math.nan, math.nan)] * (k - len(ends))
+            flags = list(flags) + [("lower", "lower")] * (k - len(flags))
         ints = {n: (float(np.exp(lo)), float(np.exp(hi)))
                 for n, (lo, hi) in zip(names, ends, strict=True)}
         method = (f"profile likelihood (chi2 rise {z * z:.3g} = "
@@ -1361,7 +1392,9 @@ def synthetic_onsets(column: Column, omegas, *, model: str = "periodic",
         Relative standard error: sigma_i = noise Gamma_true,i (>= 0).
     seed : int or None
     rtol : float
-        Tolerance of the periodic onsets (default 1e-8: exact for the purpose).
+        Tolerance of the periodic onsets (default 1e-8: exact for the purpose). Where the
+        harmonics cap keeps an onset from it (e.g. N = 30, L = 0.3 m, kappa = 5e4 m²/s²,
+        beta = 60 m²/s at 60 rad/s: 1.6e-8) a ValueError says so: pass a looser rtol.
 
     Returns
     -------
@@ -1378,7 +1411,9 @@ def synthetic_onsets(column: Column, omegas, *, model: str = "periodic",
                                                      ) < 0.25 else None
             on = onset_orbit(column, float(w), rtol=rtol, stability=False, guess=guess)
             if not on.converged:
-                raise ValueError(f"omega = {w:g} rad/s: {on.message}")
+                raise ValueError(f"omega = {w:g} rad/s: {on.message} (synthetic_onsets "
+                                 f"solves to rtol = {rtol:g}; a looser rtol, e.g. 1e-6, may "
+                                 "meet it where the harmonics reach their cap)")
             true.append(on.gamma)
             prev = on
         true = np.array(true)
@@ -1405,14 +1440,19 @@ def model_curve(column: Column, omegas, model: str = "periodic", rtol: float = 1
     om = np.asarray(omegas, dtype=float)
     if model != "periodic":
         return _ClosedForm(column, om, (), "force", model)._values(column)
-    from shakenv.models.periodic.orbit import lowest_supported_omega, onset_orbit
+    from shakenv.models.periodic.orbit import (
+        highest_supported_omega,
+        lowest_supported_omega,
+        onset_orbit,
+    )
 
     out = np.full(om.size, np.nan)
     prev = None
     lowest = lowest_supported_omega(column)
+    highest = highest_supported_omega(column)
     for i in np.argsort(om)[::-1]:
         w = float(om[i])
-        if w < lowest:
+        if not lowest <= w <= highest:
             continue
         guess = prev if prev is not None and abs(math.log(w / prev.orbit.drive.omega)
                                                  ) < 0.25 else None

@@ -17,8 +17,10 @@ MAX_CRITICAL_OMEGAS = 1000
 
 def check_output_dir(path, option: str = "--out"):
     """Refuse (ValueError) an output folder that cannot be created or written, before any
-    work: a component that is a regular file, or a folder without write permission."""
+    work: a component that is a regular file, a folder without write permission, or one
+    where creating it or a file in it fails. Creates the folder."""
     import os
+    import tempfile
     from pathlib import Path
 
     p = Path(path)
@@ -31,6 +33,15 @@ def check_output_dir(path, option: str = "--out"):
         raise ValueError(f"{option} {p}: {probe} is a file, not a folder")
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
         raise ValueError(f"{option} {p}: no permission to write in {probe}")
+    # and try it: os.access says yes to root everywhere, and knows nothing of read-only
+    # or pseudo file systems (/proc); the folder is made now, as the command would
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=p, prefix=".shakenv-probe-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{option} {p}: cannot write there "
+                         f"({exc.strerror or type(exc).__name__})") from None
     return p
 
 

@@ -605,3 +605,109 @@ def test_a_sweep_error_row_says_not_converged_once(monkeypatch):
         real(*a, **k), converged=False, message="no separation up to Gamma = 20"))
     assert point.compute_point(dict(params))["error"] == (
         "not converged: no separation up to Gamma = 20")
+
+
+# ------------------------------------------------------------- 13. a third audit (fit, sweep)
+def test_the_periodic_model_refuses_frequencies_whose_amplitude_scale_underflows():
+    """Before: onset_orbit at 1e300 rad/s raised a raw OverflowError (omega**2) and, where
+    the linear response underflowed to 0, a ZeroDivisionError; the fit showed the
+    traceback. Now a ValueError names omega and the range; at the range's end the search
+    runs and answers NaN, not converged, without numpy warnings."""
+    import warnings
+
+    from shakenv.models import get_model
+    from shakenv.models.periodic.orbit import highest_supported_omega, onset_orbit
+
+    top = highest_supported_omega(PAPER)
+    assert top == pytest.approx(math.sqrt(PAPER.gravity / 1e-290))
+    with pytest.raises(ValueError, match=r"omega = 1e\+300 rad/s is above the periodic "
+                                         r"model's range"):
+        onset_orbit(PAPER, 1e300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        on = onset_orbit(PAPER, top, stability=False)
+    assert math.isnan(on.gamma) and not on.converged
+    assert "above the periodic model's range" in get_model("periodic").supports(
+        PAPER, 1e300, "force")
+
+
+def test_fit_refuses_rows_above_the_periodic_range_and_tiny_sigma():
+    from analysis.inverse import check_data, fit_material
+
+    with pytest.raises(ValueError, match=r"row 3 \(omega = 3e\+300 rad/s\): above the "
+                                         r"periodic model's range"):
+        fit_material(PAPER, [1e300, 2e300, 3e300], [0.5, 0.5, 0.5])
+    # sigma = 1e-300 overflowed the weighted residuals (scipy: "array must not contain
+    # infs or NaNs"); it is below any model's precision
+    with pytest.raises(ValueError, match=r"row 1 \(omega = 50 rad/s\): sigma = 1e-300 is "
+                                         r"below 1e-12 x gamma_c"):
+        check_data([50.0, 70.0, 90.0], [0.76, 0.74, 0.51], [1e-300] * 3)
+
+
+def test_a_fit_the_data_do_not_inform_is_not_converged():
+    """Before: onsets at 1e-300 rad/s (or a sigma of 1e300) leave chi2 flat in kappa and
+    beta: the covariance is infinite, the Gauss-Newton step test passed trivially, and
+    the start came back as a converged fit (exit 0)."""
+    from analysis.inverse import fit_material
+
+    for om, sg in (([1e-300, 2e-300, 3e-300], None), ([50.0, 70.0, 90.0], 1e300)):
+        fit = fit_material(PAPER, om, [0.76, 0.74, 0.51], sigma=sg, model="continuum",
+                           warn=False)
+        assert not fit.converged
+        assert "covariance is singular" in fit.message
+        assert not math.isfinite(fit.kappa_stderr)
+
+
+def test_a_profile_that_keeps_finding_lower_minima_gives_an_unconverged_fit():
+    """Before: when the profile found a lower chi2 on its last allowed restart, the
+    intervals of the parameters it had not reached were zipped short: "zip() argument 2
+    is shorter than argument 1". Oracle of the path: the message of the exhausted
+    restarts."""
+    from analysis.inverse import MAX_RESTARTS, fit_material
+
+    fit = fit_material(PAPER, [1e5, 2e5, 3e5], [0.5, 0.5, 0.5], model="continuum",
+                       warn=False)
+    assert not fit.converged
+    assert f"after {MAX_RESTARTS} restarts" in fit.message
+    assert set(fit.intervals) == {"kappa", "beta"}
+
+
+def test_fit_json_is_strict_json_where_a_fit_has_infinite_entries(tmp_path, capsys):
+    """Before: the covariance was written as Infinity (not JSON: jq and JavaScript refuse
+    it) and an interval open at the search bound as [0.0, null]."""
+    import json
+
+    data = tmp_path / "t.csv"
+    data.write_text("omega,gamma_c\n1e-300,0.5\n2e-300,0.5\n3e-300,0.5\n")
+    rc, _, _ = _run(["fit", data, "--n-beads", 60, "--length", 0.6, "--model", "continuum",
+                     "--out", tmp_path / "o"], capsys)
+    assert rc == 1  # not converged (the test above)
+
+    def strict(name):
+        raise ValueError(f"non-JSON constant {name}")
+
+    d = json.loads((tmp_path / "o" / "fit.json").read_text(), parse_constant=strict)
+    assert d["covariance"] == [[None, None], [None, None]]
+    assert d["intervals"] == {"kappa": [None, None], "beta": [None, None]}
+    assert d["converged"] is False
+
+
+def test_a_sweep_spec_refuses_what_every_point_would_refuse():
+    """Before: rtol 1e-13 and omega 1e300 or 1e-300 passed the spec, and every point of
+    the sweep became an error row (exit 0)."""
+    with pytest.raises(ValueError, match=r"sweep spec: rtol must lie in \[1e-12, 1\)"):
+        SweepSpec(omega=[100.0], model="continuum", rtol=1e-13)
+    for w in (1e300, 1e-300):
+        with pytest.raises(ValueError, match=r"sweep spec: omega = .* is not a "
+                                             r"representable amplitude scale"):
+            SweepSpec(omega=[w], model="continuum")
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+def test_an_output_folder_on_a_pseudo_file_system_is_refused_before_the_work(capsys):
+    """Before: os.access says yes to root everywhere, so `shakenv fit ... --out /proc/x`
+    ran the whole fit and failed only when writing."""
+    from shakenv_cli.common import check_output_dir
+
+    with pytest.raises(ValueError, match=r"--out /proc/x: cannot write there"):
+        check_output_dir("/proc/x")

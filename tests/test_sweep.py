@@ -73,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     ({"omega": [100.0], "criterion": ["energy"]}, r"criterion\[0\] must be one of"),
     ({"omega": [100.0], "model": "exact"}, r"model must be one of"),
     ({"omega": [100.0], "search": "golden"}, r"search must be one of"),
-    ({"omega": [100.0], "rtol": 1.5}, r"rtol must lie in \(0, 1\)"),
+    ({"omega": [100.0], "rtol": 1.5}, r"rtol must lie in \[1e-12, 1\)"),
     ({"omega": []}, r"omega is empty"),
     ({"omega": [100.0], "beta": []}, r"beta is empty"),
     ({"omega": [100.0, 100.0]}, r"omega repeats the value 100.0"),

@@ -20,7 +20,7 @@ import numpy as np
 from analysis.critical import SEARCHES, check_sim_options
 from analysis.sweep.store import check_store
 from shakenv import Column
-from shakenv.column import MAX_BEADS, check_finite, check_int, show
+from shakenv.column import MAX_BEADS, check_finite, check_int, check_rtol, show
 from shakenv.models import get_model, model_names
 
 AXES = ("omega", "beta", "n_beads", "kappa", "length", "criterion")
@@ -204,9 +204,13 @@ class SweepSpec:
             raise ValueError(f"sweep spec: gravity must be finite and > 0 m/s², "
                              f"got {show(self.gravity)}")
         object.__setattr__(self, "gravity", grav)
-        rtol = check_finite("sweep spec: rtol", self.rtol)
-        if not 0 < rtol < 1:
-            raise ValueError(f"sweep spec: rtol must lie in (0, 1), got {show(self.rtol)}")
+        for w in self.omega:  # as critical_froude: A0 = Gamma g / w0² must exist
+            scale = grav / (w * w) if w * w > 0.0 else math.inf
+            if not (math.isfinite(scale) and scale > 0.0):
+                raise ValueError(f"sweep spec: omega = {show(w)} rad/s: g / omega² = "
+                                 f"{show(scale)} m is not a representable amplitude scale")
+        # the range critical_froude takes, checked before any point runs
+        rtol = check_rtol(self.rtol, name="sweep spec: rtol")
         object.__setattr__(self, "rtol", rtol)
         if self.model not in model_names():
             raise ValueError(f"sweep spec: model must be one of {model_names()}, "

@@ -141,7 +141,11 @@ def store_lock(path: Path, owner: Mapping[str, Any]) -> Iterator[None]:
                       "detected", RuntimeWarning, stacklevel=3)
         yield
         return
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:  # the store's folder cannot be written
+        raise ValueError(f"store {path}: cannot write in {path.parent} "
+                         f"({exc.strerror or type(exc).__name__})") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -93,16 +93,34 @@ def _finite_or_none(v):
     return v if isinstance(v, float | int) and math.isfinite(v) else None
 
 
+def _json_safe(obj):
+    """obj with every non-finite float replaced by None (strict JSON has no NaN or
+    Infinity), recursively through dicts, lists and tuples."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _interval_end(v):
+    """An interval end for JSON: None where it is open (the profile reached the search
+    bound: ln p = -inf or +inf, i.e. p = 0 or inf) or undetermined (NaN)."""
+    return v if isinstance(v, float | int) and math.isfinite(v) and v > 0 else None
+
+
 def _fit_json(fit) -> dict:
     """The numbers of a MaterialFit as JSON-ready values."""
     out = {"model": fit.model, "criterion": fit.criterion, "fitted": list(fit.fitted),
            "kappa": fit.kappa, "beta": fit.beta,
            "kappa_stderr": _finite_or_none(fit.kappa_stderr),
            "beta_stderr": _finite_or_none(fit.beta_stderr),
-           "intervals": {k: [_finite_or_none(a), _finite_or_none(b)]
+           "intervals": {k: [_interval_end(a), _interval_end(b)]
                          for k, (a, b) in fit.intervals.items()},
            "interval_method": fit.interval_method, "level": fit.level,
-           "linear_intervals": {k: [_finite_or_none(a), _finite_or_none(b)]
+           "linear_intervals": {k: [_interval_end(a), _interval_end(b)]
                                 for k, (a, b) in fit.linear_intervals.items()},
            "covariance": np.asarray(fit.covariance).tolist(), "chi2": fit.chi2,
            "dof": fit.dof, "p_value": _finite_or_none(fit.p_value),
@@ -118,7 +136,7 @@ def _fit_json(fit) -> dict:
            "wall_time": fit.wall_time, "column": {
                "n_beads": fit.column.n_beads, "length": fit.column.length,
                "gravity": fit.column.gravity}}
-    return out
+    return _json_safe(out)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -205,7 +223,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             fig = plot_fit(fit, theory_fit=theory)
             for suffix in ("png", "pdf"):
                 fig.savefig(out / f"fit.{suffix}", dpi=150)
-            (out / "fit.json").write_text(json.dumps(_fit_json(fit), indent=2))
+            (out / "fit.json").write_text(json.dumps(_fit_json(fit), indent=2, allow_nan=False))
             for suffix in ("png", "pdf", "json"):
                 print(out / f"fit.{suffix}")
         return 0 if fit.converged else 1

@@ -95,7 +95,9 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "sweep", help="critical drive over a grid of frequencies and columns (resumable)",
         description="Compute Gamma_c at every point of a grid (or list) of frequencies and "
         "columns, writing each point to a SQLite store as it finishes. Run the same command "
-        "again to resume; --store alone resumes the store's latest sweep.")
+        "again to resume; --store alone resumes the store's latest sweep. Exit status 0 "
+        "when the sweep ran (points that failed are stored as error rows), 2 on bad input, "
+        "3 when another sweep is writing the store.")
     p.add_argument("--store", required=True, help="SQLite file of results (created if missing)")
     p.add_argument("--spec", help="sweep spec file (.json, .yaml); options below override it")
     g = p.add_argument_group("axes (several values each; default: the paper's column)")

@@ -25,6 +25,7 @@ from shakenv.models.periodic.orbit import (
     check_harmonics,
     default_harmonics,
     elimination_flops,
+    highest_supported_omega,
     lowest_frequency,
     lowest_supported_omega,
     onset_orbit,
@@ -129,6 +130,10 @@ class PeriodicModel(Model):
             return (f"omega = {omega:.4g} rad/s is below the periodic model's range "
                     f"(>= {lowest_supported_omega(column):.4g} rad/s for this column); use "
                     "the time-domain model")
+        if omega > highest_supported_omega(column):
+            return (f"omega = {omega:.4g} rad/s is above the periodic model's range "
+                    f"(<= {highest_supported_omega(column):.4g} rad/s, where g / omega² stays a "
+                    "normal float)")
         h = default_harmonics(column, omega) if self.config["harmonics"] == "auto" else \
             int(self.config["harmonics"])
         if column.n_beads * (2 * h + 1) ** 2 > MAX_WORKSPACE:

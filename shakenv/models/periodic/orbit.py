@@ -41,6 +41,7 @@ from shakenv.models.linear import eigenfrequencies, linear_response, modal_decay
 from shakenv.models.periodic import kernels as PK
 
 __all__ = ["PeriodicOrbit", "periodic_orbit", "onset_orbit", "OnsetOrbit", "lowest_supported_omega",
+           "highest_supported_omega",
            "onset_sensitivities", "elimination_flops",
            "MAX_HARMONICS", "MIN_HARMONICS"]
 
@@ -883,7 +884,26 @@ def lowest_supported_omega(column: Column) -> float:
     return 2.0 * lowest_frequency(column) / MAX_HARMONICS
 
 
+#: smallest amplitude per unit Gamma, g / w0² (m), the periodic model takes: 18 decades
+#: above the smallest normal float, so that the amplitudes, strains and w0² H² of the
+#: collocation stay normal, finite floats
+MIN_AMPLITUDE_SCALE = 1e-290
+
+
+def highest_supported_omega(column: Column) -> float:
+    """Highest drive frequency (rad/s) the periodic model takes: sqrt(g /
+    MIN_AMPLITUDE_SCALE), ~3.1e145 rad/s at g = 9.81 (the column has long stopped
+    responding there, but the onset search's numbers must exist)."""
+    return math.sqrt(column.gravity / MIN_AMPLITUDE_SCALE)
+
+
 def _check_frequency(column: Column, omega: float, harmonics) -> None:
+    highest = highest_supported_omega(column)
+    if not omega <= highest:
+        raise ValueError(
+            f"omega = {omega:.6g} rad/s is above the periodic model's range: omega must be "
+            f"<= sqrt(g / {MIN_AMPLITUDE_SCALE:g} m) = {highest:.4g} rad/s, where the "
+            "amplitude per unit Gamma, g / omega², and omega² H² stay normal floats")
     if harmonics == "auto":
         lowest = lowest_supported_omega(column)
         if omega < lowest:
@@ -1669,7 +1689,8 @@ def _onset_search(column: Column, omega: float, rtol: float, harmonics, stabilit
                     search.add(start_amp, w0, sens)
         if got is None and not search.points:
             with np.errstate(all="ignore"):
-                g_lin = float(1.0 / abs(linear_response(column, omega)))
+                swing = float(abs(linear_response(column, omega)))
+            g_lin = 1.0 / swing if swing > 0 else math.inf  # 0: the response underflows
             if not (math.isfinite(g_lin) and g_lin > 0):
                 g_lin = 1.0
             amp0 = 0.8 * min(g_lin, 1.0) * g / omega**2

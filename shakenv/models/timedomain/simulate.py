@@ -457,7 +457,7 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
         raise ValueError(
             f"this scene needs at least {min_steps:.3g} steps x {n} beads = {cost:.3g} "
             f"bead-steps (dt = {dt_used:.3g} s, method {method}, "
-            f"{tr_min} transient + {periods} judged periods of {period:.3g} s), over the "
+            f"{tr_min:.4g} transient + {periods} judged periods of {period:.3g} s), over the "
             f"budget max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps (a simulate "
             "option; sim_options={\"max_bead_steps\": ...} of critical_froude and the env) "
             "to run it")
