@@ -457,10 +457,10 @@ def plan_simulation(column: Column, drive: Drive, *, periods: int = 4,
         raise ValueError(
             f"this scene needs at least {min_steps:.3g} steps x {n} beads = {cost:.3g} "
             f"bead-steps (dt = {dt_used:.3g} s, method {method}, "
-            f"{tr_min:.4g} transient + {periods} judged periods of {period:.3g} s), over the "
-            f"budget max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps (a simulate "
-            "option; sim_options={\"max_bead_steps\": ...} of critical_froude and the env) "
-            "to run it")
+            f"{float(tr_min):.6g} transient + {periods} judged periods of {period:.3g} s), "
+            f"over the budget max_bead_steps = {max_bead_steps:.3g}; raise max_bead_steps (a "
+            "simulate option; sim_options={\"max_bead_steps\": ...} of critical_froude and the "
+            "env) to run it")
     fit = math.floor(max_bead_steps / (n * steps_per_period)) - periods
     if tr_max > fit:
         capped = (f"the budget max_bead_steps = {max_bead_steps:.3g} allows {fit} transient "
