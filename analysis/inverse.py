@@ -263,7 +263,12 @@ class _Evaluator:
         self.criterion = criterion
         self.n_evaluations = 0  # onset solves (periodic) or point evaluations (closed form)
         self.n_jacobian = 0  # Jacobian evaluations (one per parameter vector)
+        self.labels: Sequence[str] | None = None  # the rows' names in messages
         self._cache: OrderedDict[tuple, Any] = OrderedDict()
+
+    def row(self, i: int) -> str:
+        """Data row i and its frequency, for messages."""
+        return _row(i, float(self.omegas[i]), self.labels)
 
     def column(self, x: np.ndarray) -> Column:
         values = {n: float(math.exp(v)) for n, v in zip(self.names, x, strict=True)}
@@ -435,7 +440,7 @@ class _Periodic(_Evaluator):
         if ons is None or any(o is None for o in ons):
             bad = [i for i, o in enumerate(ons or [None] * self.omegas.size) if o is None]
             raise ValueError(f"the periodic model finds no onset at "
-                             f"{_row(bad[0], float(self.omegas[bad[0]]))} for "
+                             f"{self.row(bad[0])} for "
                              f"{self.column(x).describe()}")
         self.harmonics = [o.orbit.harmonics for o in ons]
         self.anchor = [_Anchor(o, x) for o in ons]
@@ -503,7 +508,7 @@ class _Periodic(_Evaluator):
             moved = float(np.max(np.abs(shift) / sigma))
             redo = moved > VERIFY_SIGMA_FRACTION and self.harmonics != old_h
             self.verification = (f"re-solved with adaptive harmonics at the estimate "
-                                 f"({_row(worst, float(self.omegas[worst]))} had an error "
+                                 f"({self.row(worst)} had an error "
                                  f"estimate of {errs[worst] * fixed[worst] / sigma[worst]:.2g}"
                                  f" sigma); onsets moved by up to {moved:.2g} sigma"
                                  + ("; refitted with the new harmonics" if redo else ""))
@@ -516,20 +521,20 @@ class _Periodic(_Evaluator):
         self.final = ons
         for i, o in enumerate(ons):
             if o is None:
-                msgs.append(f"{_row(i, float(self.omegas[i]))}: no onset at the estimate")
+                msgs.append(f"{self.row(i)}: no onset at the estimate")
                 continue
             if self.stability and o.orbit.stable is False:
-                msgs.append(f"{_row(i, float(self.omegas[i]))}: the onset orbit is unstable "
+                msgs.append(f"{self.row(i)}: the onset orbit is unstable "
                             f"(Floquet multiplier {o.orbit.floquet_max:.4g}): not the "
                             "physical state")
             if not o.orbit.contacts_hold:
-                msgs.append(f"{_row(i, float(self.omegas[i]))}: a contact below the top "
+                msgs.append(f"{self.row(i)}: a contact below the top "
                             "unloads first: not the physical onset")
         return False, "; ".join(msgs)
 
 
 def _evaluator(model: str, base: Column, omegas, names, criterion, rtol, jacobian,
-               stability):
+               stability, labels: Sequence[str] | None = None):
     if model == "periodic":
         if criterion != "force":
             raise ValueError(f"criterion {criterion!r}: the periodic model answers the force "
@@ -542,16 +547,20 @@ def _evaluator(model: str, base: Column, omegas, names, criterion, rtol, jacobia
 
         lowest = lowest_supported_omega(base)
         if omegas[0] < lowest:
-            raise ValueError(f"{_row(0, float(omegas[0]))}: below the periodic model's range "
-                             f"(omega >= {lowest:.4g} rad/s for this column); use "
-                             "model='continuum' or 'linear', or drop the row")
+            raise ValueError(f"{_row(0, float(omegas[0]), labels)}: below the periodic "
+                             f"model's range (omega >= {lowest:.4g} rad/s for this column); "
+                             "use model='continuum' or 'linear', or drop the row")
         highest = highest_supported_omega(base)
         if omegas[-1] > highest:
-            raise ValueError(f"{_row(omegas.size - 1, float(omegas[-1]))}: above the periodic "
-                             f"model's range (omega <= {highest:.4g} rad/s, where "
-                             "g / omega² stays a normal float); drop the row")
-        return _Periodic(base, omegas, names, criterion, rtol, jacobian, stability)
-    return _ClosedForm(base, omegas, names, criterion, model)
+            last = _row(omegas.size - 1, float(omegas[-1]), labels)
+            raise ValueError(f"{last}: above the periodic model's range (omega <= "
+                             f"{highest:.4g} rad/s, where g / omega² stays a normal float); "
+                             "drop the row")
+        ev = _Periodic(base, omegas, names, criterion, rtol, jacobian, stability)
+    else:
+        ev = _ClosedForm(base, omegas, names, criterion, model)
+    ev.labels = labels
+    return ev
 
 
 # --------------------------------------------------------------------------- problem
@@ -607,7 +616,7 @@ def _least_squares(prob: _Problem, x0, lb, ub, estimated: bool = False):
     r0 = prob.residuals(x0)
     if not np.all(np.isfinite(r0)):
         bad = int(np.argmax(~np.isfinite(r0)))
-        raise ValueError(f"the model has no onset at {_row(bad, float(prob.ev.omegas[bad]))} "
+        raise ValueError(f"the model has no onset at {prob.ev.row(bad)} "
                          f"for the start {prob.ev.column(x0).describe()}")
     dof = max(r0.size - x0.size, 1)
 
@@ -1141,7 +1150,8 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
                  intervals: str = "profile", level: float = 0.95, rtol="auto",
                  jacobian: str = "implicit", stability: bool = True,
                  start: str = "continuum", n_bootstrap: int = 200, seed: int | None = 0,
-                 max_gamma: float = MAX_GAMMA, warn: bool = True) -> MaterialFit:
+                 max_gamma: float = MAX_GAMMA, warn: bool = True,
+                 labels: Sequence[str] | None = None) -> MaterialFit:
     """Fit kappa and/or beta of the column to measured onsets Gamma_c(w_i).
 
     Parameters
@@ -1187,6 +1197,9 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
         Largest onset accepted in the data.
     warn : bool
         Issue an ``IdentifiabilityWarning`` when the verdict is not "identifiable".
+    labels : sequence of str, optional
+        Names of the data rows in messages (e.g. "onsets.csv row 2 (line 3)"; default
+        "row 1", "row 2", ...).
 
     Returns
     -------
@@ -1223,7 +1236,8 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
         if not getattr(column, n) > 0:
             raise ValueError(f"column.{n} = {getattr(column, n)!r}: a fitted parameter needs a "
                              f"positive start (the fit works in ln {n})")
-    om, ga, sg = check_data(omegas, gammas, sigma, n_params=len(names), max_gamma=max_gamma)
+    om, ga, sg = check_data(omegas, gammas, sigma, n_params=len(names), max_gamma=max_gamma,
+                            labels=labels)
     if isinstance(rtol, str) and rtol == "auto":
         rtol = _auto_rtol(ga, sg)
     else:
@@ -1235,7 +1249,7 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
     k = len(names)
     x_col = np.array([math.log(getattr(column, n)) for n in names])
     lb, ub = _bounds(column, names, x_col)
-    ev = _evaluator(model, column, om, names, criterion, rtol, jacobian, stability)
+    ev = _evaluator(model, column, om, names, criterion, rtol, jacobian, stability, labels)
 
     # 1. the start: the continuum theory's fit (cheap)
     n_start = 0

@@ -711,3 +711,14 @@ def test_an_output_folder_on_a_pseudo_file_system_is_refused_before_the_work(cap
 
     with pytest.raises(ValueError, match=r"--out /proc/x: cannot write there"):
         check_output_dir("/proc/x")
+
+
+def test_fit_names_the_file_and_line_where_the_model_refuses_a_row(tmp_path, capsys):
+    """Before: the CLI checked the rows with the file's labels, but fit_material's own
+    refusals (the periodic model's range, "no onset at row 2") said only "row 3"."""
+    data = tmp_path / "h.csv"
+    data.write_text("omega,gamma_c\n50,0.76\n70,0.74\n3e300,0.5\n")
+    rc, _, err = _run(["fit", data, "--n-beads", 60, "--length", 0.6], capsys)
+    assert rc == 2
+    assert "h.csv row 3 (line 4) (omega = 3e+300 rad/s): above the periodic model's range" \
+        in err

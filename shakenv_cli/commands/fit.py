@@ -182,7 +182,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="run the fit benchmark (8 onsets, periodic model) and print it")
 
     def run(args: argparse.Namespace) -> int:
-        from analysis.inverse import bench_fit, check_data, fit_material, plot_fit
+        from analysis.inverse import bench_fit, fit_material, plot_fit
         from shakenv import Column
 
         if args.bench:
@@ -200,12 +200,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         column = Column(n_beads=args.n_beads, length=args.length, kappa=args.kappa,
                         beta=args.beta, gravity=args.gravity)
         om, ga, sg, labels = read_onsets(args.data)
-        # the checks with the file's row labels (fit_material repeats them, unlabelled)
-        check_data(om, ga, sg, n_params=len(set(args.fit)), labels=labels)
+        # bad rows are named by the file's line (fit_material checks the data first)
         fit = fit_material(column, om, ga, sigma=sg, criterion=args.criterion,
                            model=args.model, fit=tuple(args.fit), intervals=args.intervals,
                            level=args.level, rtol="auto" if args.rtol is None else args.rtol,
-                           stability=not args.no_stability, warn=False)
+                           stability=not args.no_stability, warn=False, labels=labels)
         print(fit.summary())
         if fit.model != "continuum" and fit.start.get("from") == "continuum":
             st = ", ".join(f"{n} = {fit.start[n]:.5g}" for n in fit.fitted)
