@@ -1319,6 +1319,9 @@ def fit_material(column: Column, omegas, gammas, *, sigma=None, criterion: str =
         break
     if restarts:
         msgs.append(f"restarted {restarts}x from a lower minimum found by the profile")
+    if om.size == k and not estimated:
+        msgs.append(f"dof = 0 ({om.size} points for {k} parameters): chi2 cannot test the "
+                    "model, and the intervals rest on the given sigma alone")
 
     # 3. identifiability (with the profile's verdict on bounded intervals)
     fitted_col = ev.column(x_hat)

@@ -722,3 +722,30 @@ def test_fit_names_the_file_and_line_where_the_model_refuses_a_row(tmp_path, cap
     assert rc == 2
     assert "h.csv row 3 (line 4) (omega = 3e+300 rad/s): above the periodic model's range" \
         in err
+
+
+def test_a_sweep_whose_every_point_failed_exits_1(tmp_path, capsys, monkeypatch):
+    """Before: a sweep whose points all failed printed "(0 ok, 1 error)" and exited 0,
+    like a good one; a resumed sweep with nothing left said "by dask in 0.0 s"."""
+    from dataclasses import replace
+
+    from analysis.sweep import point
+
+    real = point.critical_froude
+    monkeypatch.setattr(point, "critical_froude", lambda *a, **k: replace(
+        real(*a, **k), converged=False, message="no separation up to Gamma = 20"))
+    argv = ["sweep", "--store", tmp_path / "s.sqlite", "--omega", 100, "--model",
+            "continuum", "--executor", "serial", "--no-progress"]
+    rc, out, err = _run(argv, capsys)
+    assert rc == 1 and "(0 ok, 1 error)" in out and "every computed point failed" in err
+    monkeypatch.setattr(point, "critical_froude", real)
+    rc, out, _ = _run(argv, capsys)  # resumed: the error row is kept, nothing to compute
+    assert rc == 0 and "nothing left to compute" in out
+
+
+def test_a_fit_with_as_many_points_as_parameters_says_chi2_tests_nothing():
+    from analysis.inverse import fit_material
+
+    fit = fit_material(PAPER, [50.0, 150.0], [0.76, 0.54], sigma=0.01, model="continuum",
+                       warn=False)
+    assert fit.dof == 0 and "dof = 0" in fit.message

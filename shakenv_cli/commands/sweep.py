@@ -81,11 +81,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     except StoreLockedError as exc:
         print(f"shakenv sweep: error: {exc}", file=sys.stderr)
         return 3
+    how = (f"by {s.executor} in {s.wall_time:.1f} s" if s.n_computed else
+           "nothing left to compute")
     print(f"{s.store}: {s.n_points} points, {s.n_skipped} already stored, {s.n_computed} "
-          f"computed ({s.n_ok} ok, {s.n_error} error) by {s.executor} in {s.wall_time:.1f} s")
+          f"computed ({s.n_ok} ok, {s.n_error} error) {how}")
     if args.figures is not None:
         for p in sweep_figures(args.store, args.figures):
             print(p)
+    if s.n_computed and not s.n_ok:
+        print(f"shakenv sweep: every computed point failed ({s.n_error}); their error rows "
+              "say why", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -96,8 +102,9 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Compute Gamma_c at every point of a grid (or list) of frequencies and "
         "columns, writing each point to a SQLite store as it finishes. Run the same command "
         "again to resume; --store alone resumes the store's latest sweep. Exit status 0 "
-        "when the sweep ran (points that failed are stored as error rows), 2 on bad input, "
-        "3 when another sweep is writing the store.")
+        "when the sweep ran (points that failed are stored as error rows), 1 when every "
+        "point it computed failed, 2 on bad input, 3 when another sweep is writing the "
+        "store.")
     p.add_argument("--store", required=True, help="SQLite file of results (created if missing)")
     p.add_argument("--spec", help="sweep spec file (.json, .yaml); options below override it")
     g = p.add_argument_group("axes (several values each; default: the paper's column)")
