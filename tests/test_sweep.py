@@ -362,3 +362,15 @@ def test_without_dask_auto_runs_serially(tmp_path, monkeypatch):
     with pytest.raises(ImportError, match="needs dask.distributed"):
         run_sweep(spec, tmp_path / "t.sqlite", executor="dask", progress=False)
     assert not (tmp_path / "t.sqlite").exists()
+
+
+def test_figures_of_several_groups_are_named_by_what_tells_them_apart(tmp_path):
+    """Before: a store with both criteria gave phase_diagram_1 and _2, with no hint which
+    was which."""
+    store = tmp_path / "s.sqlite"
+    run_sweep(SweepSpec(omega=np.linspace(20, 300, 8), model="continuum",
+                        criterion=["geometric", "force"]), store, executor="serial",
+              progress=False)
+    names = sorted(p.name for p in sweep_figures(store, tmp_path / "f", formats=("png",)))
+    assert names == ["omega_max_force.png", "omega_max_geometric.png",
+                     "phase_diagram_force.png", "phase_diagram_geometric.png"]

@@ -10,7 +10,9 @@
 
 Only rows with status "ok" are drawn. Rows are grouped by everything but (omega, beta):
 the column's n_beads, kappa, length, gravity and the criterion and search options; each
-group gets its own pair of figures (``phase_diagram_1.png``, ... when there are several).
+group gets its own pair of figures, named by what tells the groups apart when there are
+several (``phase_diagram_force.png`` and ``phase_diagram_geometric.png``; ``_1``, ``_2``,
+... where the differing values make no plain file name).
 Drawn with ``matplotlib.figure.Figure`` (no pyplot state, any backend).
 """
 
@@ -253,7 +255,8 @@ def sweep_figures(store: str | os.PathLike, out_dir: str | os.PathLike, *,
     Returns
     -------
     list of Path
-        The files written (``phase_diagram[_k].png``, ``.pdf``, ``omega_max[_k]...``).
+        The files written (``phase_diagram[_suffix].png``, ``.pdf``,
+        ``omega_max[_suffix]...``; ``_group_suffixes``).
     """
     from analysis.sweep import check_store
 
@@ -268,9 +271,37 @@ def sweep_figures(store: str | os.PathLike, out_dir: str | os.PathLike, *,
         groups.setdefault(tuple(r[k] for k in _GROUP), []).append(r)
     theory = _theory()
     written: list[Path] = []
-    for n, (k, rs) in enumerate(sorted(groups.items(), key=lambda kv: str(kv[0])), start=1):
+    suffixes = _group_suffixes(list(groups))
+    for k, rs in sorted(groups.items(), key=lambda kv: str(kv[0])):
         key = dict(zip(_GROUP, k, strict=True))
-        suffix = "" if len(groups) == 1 else f"_{n}"
+        suffix = suffixes[k]
         written += _phase_diagram(rs, key, out / f"phase_diagram{suffix}", formats, theory)
         written += _omega_max_figure(rs, key, out / f"omega_max{suffix}", formats, theory)
     return written
+
+
+#: short names of the grouping fields in file names
+_SUFFIX_NAMES = {"n_beads": "N", "kappa": "kappa", "length": "L", "gravity": "g",
+                 "criterion": "", "requested_model": "", "rtol": "rtol",
+                 "requested_search": "", "max_gamma": "maxgamma", "sim_options": "sim"}
+
+
+def _group_suffixes(keys: list[tuple]) -> dict[tuple, str]:
+    """A file-name suffix per group, from the fields in which the groups differ
+    ("_force" and "_geometric" for a store with both criteria; "_N30_force", ...);
+    "" for a single group, "_1", "_2", ... where the values make no plain name."""
+    if len(keys) == 1:
+        return {keys[0]: ""}
+    varying = [i for i in range(len(_GROUP)) if len({k[i] for k in keys}) > 1]
+
+    def part(i: int, v) -> str:
+        name = _SUFFIX_NAMES[_GROUP[i]]
+        text = f"{v:g}" if isinstance(v, float) else str(v)
+        return f"{name}{text}"
+
+    named = {k: "_" + "_".join(part(i, k[i]) for i in varying) for k in keys}
+    plain = all(all(c.isalnum() or c in "_.+-" for c in sfx) for sfx in named.values())
+    if plain and len(set(named.values())) == len(keys):
+        return named
+    ordered = sorted(keys, key=str)
+    return {k: f"_{n}" for n, k in enumerate(ordered, start=1)}
