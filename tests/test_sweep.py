@@ -374,3 +374,19 @@ def test_figures_of_several_groups_are_named_by_what_tells_them_apart(tmp_path):
     names = sorted(p.name for p in sweep_figures(store, tmp_path / "f", formats=("png",)))
     assert names == ["omega_max_force.png", "omega_max_geometric.png",
                      "phase_diagram_force.png", "phase_diagram_geometric.png"]
+
+
+def test_figures_draw_the_sweep_where_the_theory_refuses_its_beta(tmp_path):
+    """Before: beta = 1e300 swept fine, then the figures failed on the theory's refusal of
+    the curve's own beta grid (a beta of 3.3e299 the user never gave), exit 2; the theory
+    curve is now left out where the theory has none."""
+    from analysis.theory import omega_max
+    from shakenv import Column
+
+    with pytest.raises(ValueError, match="too large"):  # the refusal the figure meets
+        omega_max(Column.paper().replace(beta=1e300 / 3.0))
+    store = tmp_path / "s.sqlite"
+    run_sweep(SweepSpec(omega=[100.0], beta=[1e300], model="continuum"), store,
+              executor="serial", progress=False)
+    out = sweep_figures(store, tmp_path / "f", formats=("png",))
+    assert sorted(p.name for p in out) == ["omega_max.png", "phase_diagram.png"]

@@ -58,6 +58,16 @@ def _grid(column: Column) -> tuple[np.ndarray, np.ndarray]:
     return w, inverse_response(column, w)
 
 
+def _or_nan(f: Callable[[Column], float], column: Column) -> float:
+    """f(column), or NaN where the theory refuses the column (e.g. a beta so large that
+    1 - min R^{-1} is at the rounding level): the curve is then drawn where it exists,
+    and the sweep's own points are drawn whatever the theory says."""
+    try:
+        return float(f(column))
+    except ValueError:
+        return math.nan
+
+
 def _grid_omega_max(column: Column) -> float:
     if column.beta == 0:
         return math.inf
@@ -187,7 +197,7 @@ def _phase_diagram(rows: list[dict], key: dict, base: Path, formats, theory) -> 
             cs = ax.contour(w_fine, b_fine, rinv, levels=[1.0], colors="k",
                             linestyles="--", linewidths=1.0)
             handles.append((cs.legend_elements()[0][0], r"theory $R^{-1} = 1$"))
-        w_min = np.array([theory[1](col.replace(beta=float(b))) for b in b_fine])
+        w_min = np.array([_or_nan(theory[1], col.replace(beta=float(b))) for b in b_fine])
         inside = (w_min >= omegas[0]) & (w_min <= omegas[-1])
         if inside.any():
             (ln,) = ax.plot(np.where(inside, w_min, np.nan), b_fine, ":", color="k", lw=1.5)
@@ -219,7 +229,7 @@ def _omega_max_figure(rows: list[dict], key: dict, base: Path, formats, theory) 
         if hi / lo < 10:
             lo, hi = lo / 3.0, hi * 3.0
         b_fine = np.geomspace(lo, hi, 80) if log_b else np.linspace(lo, hi, 80)
-        w_th = np.array([theory[0](col.replace(beta=float(b))) for b in b_fine])
+        w_th = np.array([_or_nan(theory[0], col.replace(beta=float(b))) for b in b_fine])
     fig = Figure(figsize=(6.0, 4.5))
     ax = fig.add_subplot()
     if positive.size:
