@@ -48,7 +48,7 @@ from shakenv.models.timedomain import SIM_OPTIONS
 from shakenv.models.timedomain.simulate import check_options
 
 __all__ = ["CriticalResult", "critical_froude", "critical_curve", "linear_threshold",
-           "model_error_bounds", "MODELS", "SEARCHES", "check_sim_options"]
+           "model_error_bounds", "MODELS", "SEARCHES", "amplitude_scale", "check_sim_options"]
 
 SEARCHES = ("brent", "bisect")
 SECANT_OVERSHOOT = 0.02  # relative overshoot of the bracketing secant steps
@@ -483,11 +483,7 @@ def _search(mdl: Model, column: Column, omega: float, *, rtol: float, criterion:
     at most ``refinements`` times (negative: no check).
     """
     g = column.gravity
-    w2 = omega * omega
-    amp_of = g / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
-    if not (math.isfinite(amp_of) and amp_of > 0.0):
-        raise ValueError(f"omega = {show(omega)} rad/s: g / omega² = {show(amp_of)} m is not "
-                         "a representable amplitude scale")
+    amp_of = amplitude_scale(omega, g)
     bar = progress_bar(desc=f"Gamma_c at {omega:g} rad/s", unit="run", leave=False,
                        enabled=progress)
     try:
@@ -809,6 +805,17 @@ def _from_threshold(thr, t0: float, max_gamma: float) -> CriticalResult:
     return res
 
 
+def amplitude_scale(omega: float, gravity: float, where: str = "") -> float:
+    """A0 per unit Gamma, g / omega² (m); ValueError (prefixed by ``where``) where it is
+    not a representable, positive float: every search over Gamma needs it."""
+    w2 = omega * omega
+    amp_of = gravity / w2 if w2 > 0.0 else math.inf
+    if not (math.isfinite(amp_of) and amp_of > 0.0):
+        raise ValueError(f"{where}omega = {show(omega)} rad/s: g / omega² = {show(amp_of)} m "
+                         "is not a representable amplitude scale")
+    return amp_of
+
+
 def _check_search_arguments(column, rtol, criterion, search, max_gamma,
                             check_discretisation) -> tuple[float, float]:
     """The checks ``critical_froude`` and ``critical_curve`` share; (rtol, max_gamma)."""
@@ -888,11 +895,7 @@ def critical_froude(column: Column, omega: float, *, rtol: float = 1e-3,
     omega = check_positive("omega", omega, unit="rad/s")
     rtol, max_gamma = _check_search_arguments(column, rtol, criterion, search, max_gamma,
                                               check_discretisation)
-    w2 = omega * omega
-    amp_of = column.gravity / w2 if w2 > 0.0 else math.inf  # A0 per unit Gamma, m
-    if not (math.isfinite(amp_of) and amp_of > 0.0):
-        raise ValueError(f"omega = {show(omega)} rad/s: g / omega² = {show(amp_of)} m is not "
-                         "a representable amplitude scale")
+    amplitude_scale(omega, column.gravity)
     mdl = _model(model, model_options, sim_options, rtol)
     t0 = time.perf_counter()
     cands = mdl.threshold_candidates(column, omega, criterion, rtol)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.critical import SEARCHES, check_sim_options
+from analysis.critical import SEARCHES, amplitude_scale, check_sim_options
 from analysis.sweep.store import check_store
 from shakenv import Column
 from shakenv.column import MAX_BEADS, check_finite, check_int, check_rtol, show
@@ -205,10 +205,7 @@ class SweepSpec:
                              f"got {show(self.gravity)}")
         object.__setattr__(self, "gravity", grav)
         for w in self.omega:  # as critical_froude: A0 = Gamma g / w0² must exist
-            scale = grav / (w * w) if w * w > 0.0 else math.inf
-            if not (math.isfinite(scale) and scale > 0.0):
-                raise ValueError(f"sweep spec: omega = {show(w)} rad/s: g / omega² = "
-                                 f"{show(scale)} m is not a representable amplitude scale")
+            amplitude_scale(w, grav, where="sweep spec: ")
         # the range critical_froude takes, checked before any point runs
         rtol = check_rtol(self.rtol, name="sweep spec: rtol")
         object.__setattr__(self, "rtol", rtol)
