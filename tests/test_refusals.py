@@ -703,14 +703,29 @@ def test_a_sweep_spec_refuses_what_every_point_would_refuse():
             SweepSpec(omega=[w], model="continuum")
 
 
-@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
-def test_an_output_folder_on_a_pseudo_file_system_is_refused_before_the_work(capsys):
-    """Before: os.access says yes to root everywhere, so `shakenv fit ... --out /proc/x`
-    ran the whole fit and failed only when writing."""
+def test_an_output_folder_that_refuses_writes_is_refused_before_the_work(tmp_path,
+                                                                        monkeypatch):
+    """Before: os.access says yes to root everywhere, and knows nothing of read-only or
+    pseudo file systems, so `shakenv fit ... --out /proc/x` ran the whole fit and failed
+    only when writing. A read-only file system is simulated here (the folder exists and
+    os.access allows it; creating a file in it fails with EROFS), so the test runs on any
+    platform and as any user."""
+    import errno
+    import tempfile
+
     from shakenv_cli.common import check_output_dir
 
-    with pytest.raises(ValueError, match=r"--out /proc/x: cannot write there"):
-        check_output_dir("/proc/x")
+    out = tmp_path / "ro"
+    out.mkdir()
+    assert os.access(out, os.W_OK | os.X_OK)  # the old check passed this folder
+
+    def read_only(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(tempfile, "NamedTemporaryFile", read_only)
+    with pytest.raises(ValueError, match=r"--out .*ro: cannot write there \(Read-only "
+                                         r"file system\)"):
+        check_output_dir(out)
 
 
 def test_fit_names_the_file_and_line_where_the_model_refuses_a_row(tmp_path, capsys):

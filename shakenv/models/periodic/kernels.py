@@ -158,31 +158,6 @@ def _gesv_overload(a, piv, b, m, ncols):
 
 
 @njit(cache=True)
-def _lu_solve(lu, piv, x):
-    """x <- A^{-1} x for one vector x (M,) from dgesv's factors of A: column-major
-    (``lu[k, i]`` holds row i of column k) with 1-based pivots (row i swapped with row
-    piv[i] - 1), L unit lower, U upper."""
-    m = lu.shape[0]
-    for i in range(m):
-        p = piv[i] - 1
-        if p != i:
-            x[i], x[p] = x[p], x[i]
-    for k in range(m):
-        xk = x[k]
-        if xk != 0.0:
-            col = lu[k]
-            for i in range(k + 1, m):
-                x[i] -= col[i] * xk
-    for k in range(m - 1, -1, -1):
-        x[k] /= lu[k, k]
-        xk = x[k]
-        if xk != 0.0:
-            col = lu[k]
-            for i in range(k):
-                x[i] -= col[i] * xk
-
-
-@njit(cache=True)
 def factor_solve(a, b, dt_mat, l_mat, rhs, lu_store, piv_store, y_store, x_store):
     """Eliminate the block-tridiagonal Jacobian from the top bead down, with all RHS,
     keeping the factors of each pivot block for later right-hand sides.
@@ -267,10 +242,12 @@ def _matvec(mat, v, out):
 
 @njit(cache=True)
 def _lu_solve_all(lu, piv, ys, j):
-    """``_lu_solve`` of every right-hand side ys[r, j] (ys: (R, N, M)) in one pass over
-    the factors: each column of L and U is read once for all of them, and their
-    independent updates interleave (1.3-2x faster than one at a time at M = 17-97; the
-    same arithmetic for each side)."""
+    """ys[r, j] <- A^{-1} ys[r, j] for every right-hand side r (ys: (R, N, M)) from
+    dgesv's factors of A: column-major (``lu[k, i]`` holds row i of column k) with
+    1-based pivots (row i swapped with row piv[i] - 1), L unit lower, U upper. One pass
+    over the factors: each column of L and U is read once for all sides, and their
+    independent updates interleave (1.3-2x faster than one side at a time at
+    M = 17-97; the same arithmetic for each side)."""
     nr = ys.shape[0]
     m = lu.shape[0]
     for i in range(m):
@@ -338,7 +315,9 @@ def back_substitute(a, b, dt_mat, lu_store, piv_store, y_store, out):
             _matvec(dt_mat, p, dp)
             for i in range(m):
                 g[i] = a[j, i] * p[i] + b[j, i] * dp[i]
-            _lu_solve(lu_store[j], piv_store[j], g)
+        _lu_solve_all(lu_store[j], piv_store[j], out, j)
+        for r in range(nr):
+            g = out[r, j]
             for i in range(m):
                 g[i] += y_store[r, j, i]
 
